@@ -1,0 +1,301 @@
+"""Drill-string case: validated data of one string, its hole, fluid, bit and operating point.
+
+All values are stored in SI units (m, kg, s, N, Pa, rad). Field units (rpm, in, klbf, gpm)
+appear only in case files and reports, converted by :mod:`drillopt.units`.
+
+The data of the seed paper (Ritto, Soize and Sampaio 2009; MODEL.md section 1) ships as the
+built-in case ``ritto2009``; see :func:`drillopt.caseio.load_case`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Material:
+    """Isotropic elastic material of a string section.
+
+    Attributes
+    ----------
+    youngs_modulus : float
+        E (Pa).
+    density : float
+        rho (kg/m3).
+    poisson_ratio : float
+        nu (-).
+    shear_factor : float
+        Timoshenko shear correction factor k_s (-); 6/7 for the seed's tubes.
+    """
+
+    youngs_modulus: float
+    density: float
+    poisson_ratio: float
+    shear_factor: float
+
+    @property
+    def shear_modulus(self) -> float:
+        """G = E / (2 (1 + nu)) (Pa), MODEL.md section 1."""
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+
+@dataclass(frozen=True)
+class Section:
+    """A tubular section of the string (drill pipe, heavy-weight pipe, collar, ...).
+
+    Sections are listed from the top (x = 0) to the bit. Properties follow MODEL.md section 1.
+
+    Attributes
+    ----------
+    name : str
+        Label used in reports.
+    length : float
+        Length (m).
+    outer_diameter, inner_diameter : float
+        D_o and D_i (m), 0 < D_i < D_o.
+    elements : int
+        Number of finite elements of the section.
+    material : Material
+        Steel of the section.
+    """
+
+    name: str
+    length: float
+    outer_diameter: float
+    inner_diameter: float
+    elements: int
+    material: Material
+
+    @property
+    def area(self) -> float:
+        """Steel area A = pi/4 (D_o^2 - D_i^2) (m2)."""
+        return math.pi / 4.0 * (self.outer_diameter**2 - self.inner_diameter**2)
+
+    @property
+    def inertia(self) -> float:
+        """Second moment of area I = pi/64 (D_o^4 - D_i^4) (m4)."""
+        return math.pi / 64.0 * (self.outer_diameter**4 - self.inner_diameter**4)
+
+    @property
+    def polar_inertia(self) -> float:
+        """Polar moment I_p = 2 I (m4)."""
+        return 2.0 * self.inertia
+
+    @property
+    def inner_area(self) -> float:
+        """Bore area A_i = pi/4 D_i^2 (m2)."""
+        return math.pi / 4.0 * self.inner_diameter**2
+
+    @property
+    def outer_area(self) -> float:
+        """Outer area A_o = pi/4 D_o^2 (m2)."""
+        return math.pi / 4.0 * self.outer_diameter**2
+
+
+@dataclass(frozen=True)
+class Borehole:
+    """The hole (the seed's "channel"). ``diameter`` is D_ch (m)."""
+
+    diameter: float
+
+
+@dataclass(frozen=True)
+class Stabilizer:
+    """Lateral spring on v and w at ``position`` (m from the top); ``stiffness`` in N/m.
+
+    Seed eq. 9; MODEL.md section 3.
+    """
+
+    position: float
+    stiffness: float
+
+
+@dataclass(frozen=True)
+class Fluid:
+    """Drilling fluid, MODEL.md section 4.
+
+    Attributes
+    ----------
+    density : float
+        rho_f (kg/m3).
+    inlet_velocity : float
+        U_i, mean velocity inside the first (top) section (m/s). The flow rate is
+        Q = U_i A_i of the top section.
+    drag_coefficient : float
+        C_f, fluid viscous damping coefficient of the seed (-).
+    viscous_damping : float
+        k, the seed's second fluid damping coefficient (N s/m2, per metre of string).
+    """
+
+    density: float
+    inlet_velocity: float
+    drag_coefficient: float
+    viscous_damping: float
+
+
+@dataclass(frozen=True)
+class BitRock:
+    """Constants of the bit-rock law (seed eq. 15; MODEL.md section 6).
+
+    Attributes
+    ----------
+    a1 : float
+        m/s.
+    a2 : float
+        m/(N s).
+    a3 : float
+        m/rad.
+    a4 : float
+        N rad.
+    a5 : float
+        N m.
+    regularisation : float
+        e, the speed that regularises the law near zero bit speed (rad/s).
+    """
+
+    a1: float
+    a2: float
+    a3: float
+    a4: float
+    a5: float
+    regularisation: float
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Borehole impact and rubbing (MODEL.md section 6).
+
+    ``stiffness`` is k_ip (N/m), ``friction`` is mu_ip (-).
+    """
+
+    stiffness: float
+    friction: float
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Damping (MODEL.md sections 1 and 7).
+
+    Attributes
+    ----------
+    rayleigh_mass : float
+        alpha_R (1/s) in C = alpha_R (M + M_f) + beta_R (K + K_f + K_g).
+    rayleigh_stiffness : float
+        beta_R (s).
+    rigid_axial : float
+        c_1, viscous coefficient on the axial rigid-body motion (N s/m).
+    rigid_torsional : float
+        c_2, viscous coefficient on the torsional rigid-body motion (N m s/rad).
+    """
+
+    rayleigh_mass: float
+    rayleigh_stiffness: float
+    rigid_axial: float
+    rigid_torsional: float
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Setpoints. ``rotary_speed`` Omega_x (rad/s), ``bit_force`` f_c (N, static WOB)."""
+
+    rotary_speed: float
+    bit_force: float
+
+
+@dataclass(frozen=True)
+class HookLoadSupport:
+    """Support ]w_1, w_2[ of the random weight-on-hook (MODEL.md section 8), in N.
+
+    ``maximum`` is the case input the seed calls w_2 (1078 kN); it is not the model's computed
+    weight (:func:`drillopt.prestress.weight`).
+    """
+
+    minimum: float
+    maximum: float
+
+
+@dataclass(frozen=True)
+class Basis:
+    """How many normal modes of each type the reduced basis keeps (MODEL.md section 7)."""
+
+    axial: int = 10
+    torsional: int = 10
+    lateral: int = 10
+    rigid: int = 2
+
+
+@dataclass(frozen=True)
+class Case:
+    """A complete drill-string case. Build it with :func:`drillopt.caseio.load_case`.
+
+    Attributes
+    ----------
+    name : str
+        Case name.
+    sections : tuple of Section
+        From the top to the bit.
+    borehole, fluid, bit_rock, contact, damping, operating_point, hook_load, basis
+        See the respective classes.
+    stabilizers : tuple of Stabilizer
+        Each must sit on a node of the mesh.
+    gravity : float
+        g (m/s2).
+    description : str
+        Free text.
+    """
+
+    name: str
+    sections: tuple[Section, ...]
+    borehole: Borehole
+    fluid: Fluid
+    bit_rock: BitRock
+    contact: Contact
+    damping: Damping
+    operating_point: OperatingPoint
+    hook_load: HookLoadSupport
+    basis: Basis = field(default_factory=Basis)
+    stabilizers: tuple[Stabilizer, ...] = ()
+    gravity: float = 9.81
+    description: str = ""
+
+    @property
+    def length(self) -> float:
+        """Total string length L (m)."""
+        return sum(s.length for s in self.sections)
+
+    @property
+    def n_elements(self) -> int:
+        """Total number of finite elements."""
+        return sum(s.elements for s in self.sections)
+
+    def refined(self, factor: int) -> Case:
+        """The same case with every section's element count multiplied by ``factor``."""
+        if not isinstance(factor, int) or factor < 1:
+            raise ValueError(f"refine factor: got {factor!r}, expected an integer >= 1")
+        secs = tuple(dataclasses.replace(s, elements=s.elements * factor) for s in self.sections)
+        return dataclasses.replace(self, sections=secs)
+
+    def with_operating_point(
+        self,
+        *,
+        bit_force: float | None = None,
+        rotary_speed: float | None = None,
+        inlet_velocity: float | None = None,
+    ) -> Case:
+        """A copy with some setpoints changed (SI units)."""
+        op = self.operating_point
+        op = dataclasses.replace(
+            op,
+            bit_force=op.bit_force if bit_force is None else float(bit_force),
+            rotary_speed=op.rotary_speed if rotary_speed is None else float(rotary_speed),
+        )
+        fl = self.fluid
+        if inlet_velocity is not None:
+            fl = dataclasses.replace(fl, inlet_velocity=float(inlet_velocity))
+        return dataclasses.replace(self, operating_point=op, fluid=fl)
+
+    def replace(self, **changes) -> Case:
+        """``dataclasses.replace`` on the case."""
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,370 @@
+"""Normal modes, their classification by type, and the reduced model (MODEL.md section 7).
+
+Modes solve (K + K_stab + K_f + K_g(u_S)) phi = omega^2 (M + M_f) phi with the boundary
+conditions of MODEL.md section 6 for the eigenproblem: v = w = 0 at the top and the bit, axial and
+torsion free at both ends (so one axial and one torsional rigid-body mode exist; the top rotation is
+imposed later through a Lagrange multiplier). Each mode is classified by the share of its kinetic
+energy phi^T (M + M_f) phi in axial, torsional and lateral DOFs; the basis keeps the rigid-body
+modes and the first n of each type (seed: 10 + 10 + 10 + 2), because lateral modes are dense at
+low frequency and the modes cannot be taken in the order they appear.
+
+The linear model decouples into independent blocks (axial; torsional; lateral x-y; lateral x-z).
+The solver finds them as connected components of the sparsity graph and solves each block on its
+own: cheaper, and degenerate lateral pairs come out as pure-plane modes. A model that couples the
+DOFs (one block) is solved the same way.
+
+Setpoints change the matrices (MODEL.md section 7): with N_eff = -f_c + n_0(x) - U^2 n_1(x),
+K_f proportional to U^2 and C_f = C_f(0) + U C_f'(0),
+
+    K_r(f_c, U) = K_r0 + U^2 K_r2 - f_c K_rg,  C_r = alpha_R M_r + beta_R K_r + C_fr(U) + C_rigid,
+
+with every piece projected once on the basis computed at the reference setpoint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
+import scipy.sparse.linalg as spla
+
+from drillopt.case import Basis
+from drillopt.fe.assembly import FEModel
+from drillopt.fe.mesh import AXIAL_COMPONENTS, DOF, LATERAL_COMPONENTS, TORSIONAL_COMPONENTS
+from drillopt.prestress import effective_axial_force
+
+#: Blocks up to this size are solved densely (LAPACK); larger ones with ARPACK shift-invert.
+DENSE_LIMIT = 2500
+#: A mode below this frequency is a rigid-body mode (Hz).
+RIGID_FREQUENCY_HZ = 1e-3
+TYPES = ("axial", "torsional", "lateral")
+
+
+@dataclass(frozen=True)
+class ModeSet:
+    """Modes of the full FE model, sorted by frequency (plain data).
+
+    Attributes
+    ----------
+    frequencies_hz : numpy.ndarray
+        Natural frequencies (Hz).
+    shapes : numpy.ndarray
+        Mass-normalised mode shapes, full DOF vectors, shape (n_dofs, n_modes).
+    shares : numpy.ndarray
+        Kinetic-energy shares (axial, torsional, lateral), shape (n_modes, 3).
+    types : tuple of str
+        "rigid", "axial", "torsional" or "lateral".
+    directions : tuple of str
+        Dominant motion: "axial", "torsional" or "lateral" (the direction of a rigid mode).
+    """
+
+    frequencies_hz: np.ndarray
+    shapes: np.ndarray
+    shares: np.ndarray
+    types: tuple[str, ...]
+    directions: tuple[str, ...]
+
+
+def system_matrices(
+    fe: FEModel, bit_force: float, inlet_velocity: float | None = None
+) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """Stiffness K + K_stab + K_f + K_g(N_eff) and mass M + M_f at a setpoint."""
+    fluid = fe.fluid(inlet_velocity)
+    n_eff = effective_axial_force(fe, bit_force, fluid)
+    K = fe.K + fe.K_stab + fe.fluid_stiffness(fluid) + fe.geometric_stiffness(n_eff)
+    M = fe.M + fe.M_f
+    return K.tocsr(), M.tocsr()
+
+
+def _type_masks(fe: FEModel) -> np.ndarray:
+    masks = np.zeros((3, fe.n_dofs), bool)
+    for t, comps in enumerate((AXIAL_COMPONENTS, TORSIONAL_COMPONENTS, LATERAL_COMPONENTS)):
+        for c in comps:
+            masks[t, fe.mesh.dofs(c)] = True
+    return masks
+
+
+def energy_shares(fe: FEModel, M: sp.spmatrix, shapes: np.ndarray) -> np.ndarray:
+    """Share of phi^T M phi in axial, torsional and lateral DOFs, shape (n_modes, 3)."""
+    Mphi = M @ shapes
+    masks = _type_masks(fe)
+    parts = np.stack([np.sum(shapes[m] * Mphi[m], axis=0) for m in masks], axis=1)
+    return parts / np.sum(parts, axis=1, keepdims=True)
+
+
+def _solve_block(K: sp.csr_matrix, M: sp.csr_matrix, k: int | None) -> tuple[np.ndarray, np.ndarray]:
+    n = K.shape[0]
+    if n <= DENSE_LIMIT or (k is not None and k >= n - 1):
+        lam, vec = sla.eigh(K.toarray(), M.toarray())
+        return lam, vec
+    # shift below zero so that the rigid-body modes are found and the factorisation is regular
+    scale = abs(K.diagonal()).max() / abs(M.diagonal()).max()
+    sigma = -1e-6 * scale
+    lam, vec = spla.eigsh(K.tocsc(), k=k, M=M.tocsc(), sigma=sigma, which="LM")
+    order = np.argsort(lam)
+    return lam[order], vec[:, order]
+
+
+def compute_modes(
+    fe: FEModel,
+    bit_force: float | None = None,
+    inlet_velocity: float | None = None,
+    basis: Basis | None = None,
+) -> ModeSet:
+    """All modes needed for ``basis`` (default: the case's) at a setpoint.
+
+    Dense blocks return all their modes; ARPACK blocks return at least enough modes of every
+    type the block carries, found by doubling the number requested.
+
+    Parameters
+    ----------
+    fe : FEModel
+        The FE model.
+    bit_force, inlet_velocity : float, optional
+        Setpoint (defaults: the case's operating point and flow).
+    basis : Basis, optional
+        Mode counts (default: the case's).
+
+    Returns
+    -------
+    ModeSet
+    """
+    case = fe.case
+    basis = case.basis if basis is None else basis
+    f_c = case.operating_point.bit_force if bit_force is None else bit_force
+    K, M = system_matrices(fe, f_c, inlet_velocity)
+    free = fe.free
+    Kf, Mf = K[free][:, free], M[free][:, free]
+    graph = (abs(Kf) + abs(Mf)).tocsr()
+    n_comp, labels = csgraph.connected_components(graph, directed=False)
+    masks = _type_masks(fe)[:, free]
+    want = np.array([basis.axial, basis.torsional, basis.lateral])
+    lams, vecs = [], []
+    for c in range(n_comp):
+        idx = np.flatnonzero(labels == c)
+        carries = masks[:, idx].any(axis=1)
+        need = int(np.sum(want[carries])) + basis.rigid
+        if need == 0:
+            continue
+        Kc, Mc = Kf[idx][:, idx], Mf[idx][:, idx]
+        k = min(idx.size - 1, max(2 * need + 10, 20))
+        while True:
+            lam, v = _solve_block(Kc, Mc, k)
+            full = np.zeros((fe.n_dofs, lam.size))
+            full[free[idx]] = v
+            shares = energy_shares(fe, M, full)
+            is_rigid = np.sqrt(np.maximum(lam, 0.0)) / (2 * np.pi) < RIGID_FREQUENCY_HZ
+            counts = np.array([np.sum(~is_rigid & (shares.argmax(1) == t)) for t in range(3)])
+            enough = np.all((counts >= want) | ~carries)
+            if enough or lam.size >= idx.size - 1:
+                break
+            k = min(idx.size - 1, 2 * k)
+        lams.append(lam)
+        vecs.append(full)
+    lam = np.concatenate(lams)
+    shapes = np.concatenate(vecs, axis=1)
+    order = np.argsort(lam, kind="stable")
+    lam, shapes = lam[order], shapes[:, order]
+    freq = np.sqrt(np.maximum(lam, 0.0)) / (2 * np.pi)
+    shares = energy_shares(fe, M, shapes)
+    directions = tuple(TYPES[i] for i in shares.argmax(axis=1))
+    types = tuple("rigid" if f < RIGID_FREQUENCY_HZ else d for f, d in zip(freq, directions,
+                                                                          strict=True))
+    return ModeSet(freq, shapes, shares, types, directions)
+
+
+def select_modes(modes: ModeSet, basis: Basis) -> np.ndarray:
+    """Indices into ``modes`` of the basis: rigid modes, then the first n of each type.
+
+    Raises
+    ------
+    ValueError
+        If the model has fewer modes of a type than the basis asks for.
+    """
+    picked: list[int] = []
+    for t, n in (("rigid", basis.rigid), ("axial", basis.axial), ("torsional", basis.torsional),
+                 ("lateral", basis.lateral)):
+        idx = [i for i, ty in enumerate(modes.types) if ty == t]
+        if len(idx) < n:
+            raise ValueError(
+                f"basis.{t}: got {n}, expected at most {len(idx)} (the {t} modes this mesh has)"
+            )
+        picked.extend(idx[:n])
+    return np.array(sorted(picked, key=lambda i: (modes.frequencies_hz[i], i)), dtype=int)
+
+
+@dataclass(frozen=True)
+class ReducedModel:
+    """Reduced matrices on a fixed modal basis, as affine functions of the setpoints.
+
+    Everything is plain NumPy data (no CasADi handles), so the object pickles and saves.
+
+    Attributes
+    ----------
+    frequencies_hz, types, directions, shares
+        Of the selected modes at the reference setpoint.
+    phi : numpy.ndarray
+        Basis, full DOF vectors, shape (n_dofs, n_modes), mass-normalised: phi^T (M + M_f) phi = I.
+    reference_bit_force, reference_inlet_velocity : float
+        Setpoint at which the basis was computed (N, m/s).
+    mass : numpy.ndarray
+        M_r = phi^T (M + M_f) phi.
+    stiffness_0, stiffness_u2, stiffness_fc : numpy.ndarray
+        K_r(f_c, U) = stiffness_0 + U^2 stiffness_u2 - f_c stiffness_fc.
+    fluid_damping_0, fluid_damping_u : numpy.ndarray
+        phi^T C_f phi = fluid_damping_0 + U fluid_damping_u.
+    rigid_damping : numpy.ndarray
+        c_1, c_2 on the rigid-body modes: c phi_r(bit)^2 on their diagonal entries.
+    rayleigh_mass, rayleigh_stiffness : float
+        alpha_R, beta_R.
+    dof_rows : dict of str to numpy.ndarray
+        Rows of phi for later use: "bit_axial", "bit_torsion", "top_axial", "top_torsion"
+        (shape (n_modes,)), "lateral_v", "lateral_w" (shape (n_nodes, n_modes)).
+    node_x : numpy.ndarray
+        Node positions (m).
+    """
+
+    frequencies_hz: np.ndarray
+    types: tuple[str, ...]
+    directions: tuple[str, ...]
+    shares: np.ndarray
+    phi: np.ndarray
+    reference_bit_force: float
+    reference_inlet_velocity: float
+    mass: np.ndarray
+    stiffness_0: np.ndarray
+    stiffness_u2: np.ndarray
+    stiffness_fc: np.ndarray
+    fluid_damping_0: np.ndarray
+    fluid_damping_u: np.ndarray
+    rigid_damping: np.ndarray
+    rayleigh_mass: float
+    rayleigh_stiffness: float
+    dof_rows: dict[str, np.ndarray] = field(repr=False)
+    node_x: np.ndarray = field(repr=False)
+
+    @property
+    def n_modes(self) -> int:
+        return int(self.phi.shape[1])
+
+    def stiffness(self, bit_force, inlet_velocity):
+        """K_r at a setpoint; works with floats, NumPy arrays and CasADi symbols."""
+        return self.stiffness_0 + inlet_velocity**2 * self.stiffness_u2 - bit_force * self.stiffness_fc
+
+    def damping(self, bit_force, inlet_velocity):
+        """C_r = alpha_R M_r + beta_R K_r + phi^T C_f phi + C_rigid (MODEL.md section 7)."""
+        return (
+            self.rayleigh_mass * self.mass
+            + self.rayleigh_stiffness * self.stiffness(bit_force, inlet_velocity)
+            + self.fluid_damping_0
+            + inlet_velocity * self.fluid_damping_u
+            + self.rigid_damping
+        )
+
+
+def reduce(
+    fe: FEModel,
+    bit_force: float | None = None,
+    inlet_velocity: float | None = None,
+    basis: Basis | None = None,
+    modes: ModeSet | None = None,
+) -> ReducedModel:
+    """Compute the modal basis at a reference setpoint and project every matrix piece on it.
+
+    Parameters
+    ----------
+    fe : FEModel
+        The FE model.
+    bit_force, inlet_velocity : float, optional
+        Reference setpoint (defaults: the case's).
+    basis : Basis, optional
+        Mode counts (default: the case's).
+    modes : ModeSet, optional
+        Modes already computed at this setpoint (avoids a second eigen-solve).
+
+    Returns
+    -------
+    ReducedModel
+    """
+    case = fe.case
+    basis = case.basis if basis is None else basis
+    f_c = case.operating_point.bit_force if bit_force is None else float(bit_force)
+    u_ref = case.fluid.inlet_velocity if inlet_velocity is None else float(inlet_velocity)
+    if modes is None:
+        modes = compute_modes(fe, f_c, u_ref, basis)
+    sel = select_modes(modes, basis)
+    phi = modes.shapes[:, sel]
+
+    def proj(A: sp.spmatrix) -> np.ndarray:
+        return phi.T @ (A @ phi)
+
+    fl0, fl1 = fe.fluid(0.0), fe.fluid(1.0)
+    n0 = effective_axial_force(fe, 0.0, fl0)  # gravity and buoyancy, no flow, f_c = 0
+    n1 = effective_axial_force(fe, 0.0, fl1) - n0  # friction part per (m/s)^2
+    K0 = fe.K + fe.K_stab + fe.geometric_stiffness(n0)
+    K2 = fe.geometric_stiffness(n1) + fe.fluid_stiffness(fl1)
+    Cf0 = fe.fluid_damping(fl0)
+    Cf1 = fe.fluid_damping(fl1) - Cf0
+    mesh = fe.mesh
+    types = tuple(modes.types[i] for i in sel)
+    directions = tuple(modes.directions[i] for i in sel)
+    rows = {
+        "bit_axial": phi[mesh.dof(-1, DOF.U)],
+        "bit_torsion": phi[mesh.dof(-1, DOF.TX)],
+        "top_axial": phi[mesh.dof(0, DOF.U)],
+        "top_torsion": phi[mesh.dof(0, DOF.TX)],
+        "lateral_v": phi[mesh.dofs(DOF.V)],
+        "lateral_w": phi[mesh.dofs(DOF.W)],
+    }
+    c_rigid = np.zeros(len(sel))
+    for j, (t, d) in enumerate(zip(types, directions, strict=True)):
+        if t == "rigid" and d == "axial":
+            c_rigid[j] = case.damping.rigid_axial * rows["bit_axial"][j] ** 2
+        elif t == "rigid" and d == "torsional":
+            c_rigid[j] = case.damping.rigid_torsional * rows["bit_torsion"][j] ** 2
+    return ReducedModel(
+        frequencies_hz=modes.frequencies_hz[sel],
+        types=types,
+        directions=directions,
+        shares=modes.shares[sel],
+        phi=phi,
+        reference_bit_force=f_c,
+        reference_inlet_velocity=u_ref,
+        mass=proj(fe.M + fe.M_f),
+        stiffness_0=proj(K0),
+        stiffness_u2=proj(K2),
+        stiffness_fc=proj(fe.unit_geometric_stiffness()),
+        fluid_damping_0=proj(Cf0),
+        fluid_damping_u=proj(Cf1),
+        rigid_damping=np.diag(c_rigid),
+        rayleigh_mass=case.damping.rayleigh_mass,
+        rayleigh_stiffness=case.damping.rayleigh_stiffness,
+        dof_rows=rows,
+        node_x=mesh.x.copy(),
+    )
+
+
+def basis_frequency_error(
+    fe: FEModel, reduced: ReducedModel, bit_force: float, inlet_velocity: float
+) -> np.ndarray:
+    """Relative error of the fixed basis' frequencies against a fresh eigen-solve.
+
+    At the setpoint (bit_force, inlet_velocity) the reduced pencil (K_r, M_r) is solved and its
+    elastic frequencies compared with those of the same modes (same type and rank) of a new
+    full solve (MODEL.md section 7). Rigid modes are left out. Returns |f_r - f| / f per mode.
+    """
+    lam = sla.eigh(reduced.stiffness(bit_force, inlet_velocity), reduced.mass, eigvals_only=True)
+    f_red = np.sqrt(np.maximum(lam, 0)) / (2 * np.pi)
+    basis = Basis(
+        axial=sum(t == "axial" for t in reduced.types),
+        torsional=sum(t == "torsional" for t in reduced.types),
+        lateral=sum(t == "lateral" for t in reduced.types),
+        rigid=sum(t == "rigid" for t in reduced.types),
+    )
+    fresh = compute_modes(fe, bit_force, inlet_velocity, basis)
+    f_new = np.sort(fresh.frequencies_hz[select_modes(fresh, basis)])
+    keep = f_new >= RIGID_FREQUENCY_HZ
+    return np.abs(np.sort(f_red)[keep] - f_new[keep]) / f_new[keep]
