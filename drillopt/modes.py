@@ -95,7 +95,9 @@ def energy_shares(fe: FEModel, M: sp.spmatrix, shapes: np.ndarray) -> np.ndarray
     return parts / np.sum(parts, axis=1, keepdims=True)
 
 
-def _solve_block(K: sp.csr_matrix, M: sp.csr_matrix, k: int | None) -> tuple[np.ndarray, np.ndarray]:
+def _solve_block(
+    K: sp.csr_matrix, M: sp.csr_matrix, k: int | None
+) -> tuple[np.ndarray, np.ndarray]:
     n = K.shape[0]
     if n <= DENSE_LIMIT or (k is not None and k >= n - 1):
         lam, vec = sla.eigh(K.toarray(), M.toarray())
@@ -171,8 +173,9 @@ def compute_modes(
     freq = np.sqrt(np.maximum(lam, 0.0)) / (2 * np.pi)
     shares = energy_shares(fe, M, shapes)
     directions = tuple(TYPES[i] for i in shares.argmax(axis=1))
-    types = tuple("rigid" if f < RIGID_FREQUENCY_HZ else d for f, d in zip(freq, directions,
-                                                                          strict=True))
+    types = tuple(
+        "rigid" if f < RIGID_FREQUENCY_HZ else d for f, d in zip(freq, directions, strict=True)
+    )
     return ModeSet(freq, shapes, shares, types, directions)
 
 
@@ -185,8 +188,12 @@ def select_modes(modes: ModeSet, basis: Basis) -> np.ndarray:
         If the model has fewer modes of a type than the basis asks for.
     """
     picked: list[int] = []
-    for t, n in (("rigid", basis.rigid), ("axial", basis.axial), ("torsional", basis.torsional),
-                 ("lateral", basis.lateral)):
+    for t, n in (
+        ("rigid", basis.rigid),
+        ("axial", basis.axial),
+        ("torsional", basis.torsional),
+        ("lateral", basis.lateral),
+    ):
         idx = [i for i, ty in enumerate(modes.types) if ty == t]
         if len(idx) < n:
             raise ValueError(
@@ -252,7 +259,9 @@ class ReducedModel:
 
     def stiffness(self, bit_force, inlet_velocity):
         """K_r at a setpoint; works with floats, NumPy arrays and CasADi symbols."""
-        return self.stiffness_0 + inlet_velocity**2 * self.stiffness_u2 - bit_force * self.stiffness_fc
+        return (
+            self.stiffness_0 + inlet_velocity**2 * self.stiffness_u2 - bit_force * self.stiffness_fc
+        )
 
     def damping(self, bit_force, inlet_velocity):
         """C_r = alpha_R M_r + beta_R K_r + phi^T C_f phi + C_rigid (MODEL.md section 7)."""

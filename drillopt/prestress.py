@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
 from drillopt.fe.assembly import FEModel
@@ -91,8 +92,9 @@ def weight(fe: FEModel, fluid: FluidState) -> float:
 
 def steel_weight(fe: FEModel) -> float:
     """Weight of the steel in air, sum of rho A g L over the sections (N)."""
-    return float(sum(s.material.density * s.area * s.length for s in fe.case.sections)
-                 * fe.case.gravity)
+    return float(
+        sum(s.material.density * s.area * s.length for s in fe.case.sections) * fe.case.gravity
+    )
 
 
 def axial_static_load(fe: FEModel, bit_force: float, fluid: FluidState) -> np.ndarray:
@@ -167,9 +169,23 @@ def critical_bit_force(fe: FEModel, fluid: FluidState) -> float:
     B = fe.unit_geometric_stiffness()
     A = A[dofs][:, dofs]
     B = B[dofs][:, dofs]
-    # A phi = f_c B phi; B >= 0, A > 0 if the string is stable off bottom.
-    # Largest mu of B phi = mu A phi gives f_c,cr = 1 / mu.
-    if dofs.size <= DENSE_LIMIT:
+    # A phi = f_c B phi; B >= 0, A > 0 if the string is stable off bottom. The largest mu of
+    # B phi = mu A phi gives f_c,cr = 1 / mu. Independent blocks (the x-y and x-z planes of the
+    # linear model) are solved one by one.
+    n_comp, labels = csgraph.connected_components(abs(A) + abs(B), directed=False)
+    mu_max = -np.inf
+    for c in range(n_comp):
+        idx = np.flatnonzero(labels == c)
+        mu_max = max(mu_max, _largest_pencil_eigenvalue(A[idx][:, idx], B[idx][:, idx]))
+    if mu_max <= 0:
+        return float("inf")
+    return 1.0 / mu_max
+
+
+def _largest_pencil_eigenvalue(A: sp.csr_matrix, B: sp.csr_matrix) -> float:
+    """Largest mu of B phi = mu A phi, A symmetric positive definite."""
+    n = A.shape[0]
+    if n <= DENSE_LIMIT:
         Ad = A.toarray()
         try:
             sla.cholesky(Ad)
@@ -178,16 +194,12 @@ def critical_bit_force(fe: FEModel, fluid: FluidState) -> float:
                 "critical_bit_force: the string buckles laterally with the bit off bottom "
                 "(K + K_f + K_g(f_c = 0) is not positive definite)"
             ) from err
-        mu = sla.eigh(B.toarray(), Ad, eigvals_only=True, subset_by_index=[dofs.size - 1] * 2)
-        mu_max = float(mu[-1])
-    else:
-        mu_max = float(
-            spla.eigsh(sp.csc_matrix(B), k=1, M=sp.csc_matrix(A), which="LA",
-                       return_eigenvectors=False)[0]
-        )
-    if mu_max <= 0:
-        return float("inf")
-    return 1.0 / mu_max
+        return float(sla.eigh(B.toarray(), Ad, eigvals_only=True, subset_by_index=[n - 1] * 2)[0])
+    return float(
+        spla.eigsh(
+            sp.csc_matrix(B), k=1, M=sp.csc_matrix(A), which="LA", return_eigenvectors=False
+        )[0]
+    )
 
 
 @dataclass(frozen=True)
@@ -224,8 +236,9 @@ class Prestress:
     pump_pressure: float
 
 
-def prestress(fe: FEModel, bit_force: float | None = None,
-              inlet_velocity: float | None = None) -> Prestress:
+def prestress(
+    fe: FEModel, bit_force: float | None = None, inlet_velocity: float | None = None
+) -> Prestress:
     """Solve the prestressed state (MODEL.md section 5) at a setpoint (defaults: the case's)."""
     f_c = fe.case.operating_point.bit_force if bit_force is None else float(bit_force)
     fluid = fe.fluid(inlet_velocity)

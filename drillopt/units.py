@@ -102,7 +102,9 @@ def _example(dimension: str, magnitude: float | None, example: str | None) -> st
     """An example value for messages: quoted for quantities, bare for plain numbers."""
     if example is None:
         if magnitude is not None and math.isfinite(magnitude):
-            example = f"{magnitude:g}" if dimension == "dimensionless" else f"{magnitude:g} {dimension}"
+            example = (
+                f"{magnitude:g}" if dimension == "dimensionless" else f"{magnitude:g} {dimension}"
+            )
         else:
             desc = _DESCRIPTIONS.get(dimension)
             example = desc[1] if desc else f"1 {dimension}"
@@ -146,7 +148,9 @@ def _parse_text(text: str) -> pint.Quantity:
     return quantity
 
 
-def parse_quantity(value: object, dimension: str, field: str, *, example: str | None = None) -> float:
+def parse_quantity(
+    value: object, dimension: str, field: str, *, example: str | None = None
+) -> float:
     """Read a quantity of a case file and return its SI magnitude.
 
     Parameters

@@ -113,8 +113,9 @@ class FEModel:
         d_o = np.array([s.outer_diameter for s in self.case.sections])
         a_o = np.array([s.outer_area for s in self.case.sections])
         c_drag = 0.5 * fl.drag_coefficient * fl.density * d_o * fluid.u_annulus + fl.viscous_damping
-        c_cor = 2.0 * (fluid.inner_mass * fluid.u_inside - fluid.chi * fl.density * a_o
-                       * fluid.u_annulus)
+        c_cor = 2.0 * (
+            fluid.inner_mass * fluid.u_inside - fluid.chi * fl.density * a_o * fluid.u_annulus
+        )
         return self._assemble("lateral_translation", self._per_section(c_drag)) + self._assemble(
             "lateral_coriolis", self._per_section(c_cor)
         )
@@ -187,10 +188,14 @@ def assemble(case: Case, shear: bool = True) -> FEModel:
     """
     mesh = build_mesh(case)
     le = mesh.element_length
-    pats = [
-        element_patterns(case.sections[s], float(le[e]), shear)
-        for e, s in enumerate(mesh.element_section)
-    ]
+    # elements of one section share their length: integrate each distinct element once
+    cache: dict[tuple[int, float], ElementPatterns] = {}
+    pats = []
+    for e, s in enumerate(mesh.element_section):
+        key = (int(s), round(float(le[e]), 9))
+        if key not in cache:
+            cache[key] = element_patterns(case.sections[s], float(le[e]), shear)
+        pats.append(cache[key])
     stacked = _stack_patterns(pats, mesh)
     n = mesh.n_dofs
 

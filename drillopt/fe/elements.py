@@ -30,8 +30,12 @@ def shear_parameter(section: Section, le: float, shear: bool = True) -> float:
     if not shear:
         return 0.0
     m = section.material
-    return 12.0 * m.youngs_modulus * section.inertia / (m.shear_factor * m.shear_modulus
-                                                        * section.area * le**2)
+    return (
+        12.0
+        * m.youngs_modulus
+        * section.inertia
+        / (m.shear_factor * m.shear_modulus * section.area * le**2)
+    )
 
 
 @dataclass(frozen=True)
@@ -93,10 +97,14 @@ def element_patterns(section: Section, le: float, shear: bool = True) -> Element
     for xi, wq in zip(xi_g, w_g, strict=True):
         N, dN = shape_rows(xi, le, phi)
         dw = wq * le
-        M += dw * rho * (
-            A * (np.outer(N[U], N[U]) + np.outer(N[V], N[V]) + np.outer(N[W], N[W]))
-            + Ip * np.outer(N[TX], N[TX])
-            + I * (np.outer(N[TY], N[TY]) + np.outer(N[TZ], N[TZ]))
+        M += (
+            dw
+            * rho
+            * (
+                A * (np.outer(N[U], N[U]) + np.outer(N[V], N[V]) + np.outer(N[W], N[W]))
+                + Ip * np.outer(N[TX], N[TX])
+                + I * (np.outer(N[TY], N[TY]) + np.outer(N[TZ], N[TZ]))
+            )
         )
         gxy = dN[V] - N[TZ]
         gxz = dN[W] + N[TY]
