@@ -34,7 +34,7 @@ import scipy.sparse.linalg as spla
 from drillopt.case import Basis
 from drillopt.fe.assembly import FEModel
 from drillopt.fe.mesh import AXIAL_COMPONENTS, DOF, LATERAL_COMPONENTS, TORSIONAL_COMPONENTS
-from drillopt.prestress import effective_axial_force
+from drillopt.prestress import critical_bit_force, effective_axial_force
 
 #: Blocks up to this size are solved densely (LAPACK); larger ones with ARPACK shift-invert.
 DENSE_LIMIT = 2500
@@ -50,13 +50,14 @@ class ModeSet:
     Attributes
     ----------
     frequencies_hz : numpy.ndarray
-        Natural frequencies (Hz).
+        Natural frequencies (Hz), sign(omega^2) sqrt(|omega^2|) / (2 pi).
     shapes : numpy.ndarray
         Mass-normalised mode shapes, full DOF vectors, shape (n_dofs, n_modes).
     shares : numpy.ndarray
         Kinetic-energy shares (axial, torsional, lateral), shape (n_modes, 3).
     types : tuple of str
-        "rigid", "axial", "torsional" or "lateral".
+        "rigid", "axial", "torsional", "lateral", or "unstable" (omega^2 < 0: the setpoint is
+        beyond the buckling limit; its frequency is reported negative).
     directions : tuple of str
         Dominant motion: "axial", "torsional" or "lateral" (the direction of a rigid mode).
     """
@@ -170,13 +171,25 @@ def compute_modes(
     shapes = np.concatenate(vecs, axis=1)
     order = np.argsort(lam, kind="stable")
     lam, shapes = lam[order], shapes[:, order]
-    freq = np.sqrt(np.maximum(lam, 0.0)) / (2 * np.pi)
+    # signed frequency: negative for omega^2 < 0 (a buckled, unstable setpoint)
+    freq = np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
     shares = energy_shares(fe, M, shapes)
     directions = tuple(TYPES[i] for i in shares.argmax(axis=1))
-    types = tuple(
-        "rigid" if f < RIGID_FREQUENCY_HZ else d for f, d in zip(freq, directions, strict=True)
-    )
+    types = tuple(_mode_type(f, d) for f, d in zip(freq, directions, strict=True))
     return ModeSet(freq, shapes, shares, types, directions)
+
+
+def _mode_type(freq_hz: float, direction: str) -> str:
+    """Type of a mode from its signed frequency and dominant direction.
+
+    "unstable" for omega^2 < 0 beyond round-off (lateral modes have no rigid-body motion under
+    the boundary conditions of MODEL.md section 6), "rigid" near zero, else the direction.
+    """
+    if freq_hz <= -RIGID_FREQUENCY_HZ or (freq_hz < 0 and direction == "lateral"):
+        return "unstable"
+    if abs(freq_hz) < RIGID_FREQUENCY_HZ:
+        return "rigid"
+    return direction
 
 
 def select_modes(modes: ModeSet, basis: Basis) -> np.ndarray:
@@ -304,6 +317,14 @@ def reduce(
     u_ref = case.fluid.inlet_velocity if inlet_velocity is None else float(inlet_velocity)
     if modes is None:
         modes = compute_modes(fe, f_c, u_ref, basis)
+    n_unstable = modes.types.count("unstable")
+    if n_unstable:
+        f_cr = critical_bit_force(fe, fe.fluid(u_ref))
+        raise ValueError(
+            f"bit_force: got {f_c:.6g} N, expected less than the critical bit force "
+            f"{f_cr:.6g} N at inlet velocity {u_ref:.3g} m/s: the string is buckled there "
+            f"({n_unstable} unstable lateral modes), so no basis is built about that state"
+        )
     sel = select_modes(modes, basis)
     phi = modes.shapes[:, sel]
 

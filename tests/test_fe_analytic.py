@@ -19,7 +19,6 @@ Orders used below (h = element length):
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -327,8 +326,7 @@ def test_simply_supported_timoshenko_beam(plane):
 def test_bending_planes_agree():
     """The v and w planes are the same beam: equal frequencies to 1e-10 (round-off)."""
     for shear in (True, False):
-        sec = Section("t", BEAM_LENGTH, D_O, D_I, 1, STEEL)
-        fe = assemble(build_case((dataclasses.replace(sec, elements=16),)), shear=shear)
+        fe = assemble(tube_case(BEAM_LENGTH, elements=16), shear=shear)
         fv = frequencies_hz(fe.K, fe.M, dofs(fe, [DOF.V, DOF.TZ], [(0, DOF.V), (-1, DOF.V)]))
         fw = frequencies_hz(fe.K, fe.M, dofs(fe, [DOF.W, DOF.TY], [(0, DOF.W), (-1, DOF.W)]))
         np.testing.assert_allclose(fv, fw, rtol=1e-10)
@@ -366,7 +364,8 @@ def column_errors(length: float, shear: bool) -> dict[str, np.ndarray]:
 def test_pinned_column_euler_and_engesser():
     """Slender column (L / D = 30): Euler-Bernoulli elements converge to Euler's load (order 4,
     tolerance 1e-5 at 16 elements) and Timoshenko elements to the Engesser shear-corrected load
-    (order 2, tolerance 2e-5). The Engesser correction here is -0.26 %, so Timoshenko elements
+    (order between 2 and 4, tolerance 2e-5: below 1 % of the shear correction, so the correction
+    is resolved). The Engesser correction here is -0.26 %, so Timoshenko elements
     must be more than 2e-3 from Euler's load: the test tells the two apart.
 
     Engesser, not Haringx, because K_g uses the total slope v' (MODEL.md section 3,
@@ -376,7 +375,9 @@ def test_pinned_column_euler_and_engesser():
     eb = column_errors(6.0, shear=False)
     assert_converges(eb["euler"], order=4.0, tol=1e-5, slack=0.3)
     timo = column_errors(6.0, shear=True)
-    assert_converges(timo["engesser"], order=2.5, tol=2e-5, slack=1.0)
+    # mixed convergence: h^4 of the bending interpolation, h^2 of the constant shear strain;
+    # so the observed order must lie between 2 and 4 (measured 3.3, 2.7)
+    assert_converges(timo["engesser"], order=3.0, tol=2e-5, slack=1.0)
     assert abs(timo["euler"][-1]) > 2e-3
 
 
@@ -522,9 +523,29 @@ def test_seed_boundary_conditions_rigid_modes(seed_like):
         comp = DOF.U if modes.directions[i] == "axial" else DOF.TX
         shape = modes.shapes[fe.mesh.dofs(comp), i]
         np.testing.assert_allclose(shape, shape[0], rtol=1e-6)
-    elastic = modes.frequencies_hz[[i for i in range(len(modes.types)) if i not in rigid]]
-    assert elastic.min() > 1e3 * modes.frequencies_hz[rigid].max()
+    # compute_modes clips omega^2 < 0 to 0 Hz, so check the raw eigenvalues: the rigid ones
+    # (Rayleigh quotients of the mass-normalised shapes) are round-off next to the first elastic
+    K_sys, _ = system_matrices(fe, case.operating_point.bit_force)
+    lam = np.einsum("ij,ij->j", modes.shapes, K_sys @ modes.shapes)
+    elastic = [i for i in range(len(modes.types)) if i not in rigid]
+    assert np.all(lam[elastic] > 0)
+    assert np.abs(lam[rigid]).max() < 1e-6 * lam[elastic].min()
     assert np.all(modes.shares.max(axis=1) > 0.999)
+
+
+def test_buckled_setpoint_does_not_replace_rigid_modes():
+    """Above f_c,cr (69 kN for this string) K_sys is indefinite: the buckled modes are typed
+    "unstable" (not "rigid", which stays with the axial and torsional rigid-body modes), and
+    reduce() refuses the setpoint with an error naming the bit force and the limit."""
+    case = seed_like_case(bit_force=80e3)
+    fe = assemble(case)
+    assert critical_bit_force(fe, fe.fluid()) < case.operating_point.bit_force
+    modes = compute_modes(fe)
+    assert modes.types.count("unstable") >= 2  # the buckled x-y and x-z lateral modes
+    rigid = sorted(d for t, d in zip(modes.types, modes.directions, strict=True) if t == "rigid")
+    assert rigid == ["axial", "torsional"]
+    with pytest.raises(ValueError, match="bit_force: got 80000 N, expected less than the crit"):
+        reduce(fe)
 
 
 # -- 8. reduced model pieces ------------------------------------------------------------------
