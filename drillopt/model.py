@@ -80,7 +80,8 @@ def summarize(model: Model) -> ModelSummary:
     no_flow = fe.fluid(0.0)
     red = model.reduced
     rows = tuple(
-        ModeRow(i, t, d, float(f))
+        # a rigid-body mode's computed frequency is round-off (|f| < 1e-3 Hz): report 0 Hz
+        ModeRow(i, t, d, 0.0 if t == "rigid" else float(f))
         for i, (t, d, f) in enumerate(
             zip(red.types, red.directions, red.frequencies_hz, strict=True)
         )
