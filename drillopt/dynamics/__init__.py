@@ -1,0 +1,1 @@
+"""Nonlinear reduced dynamics: forces, the symbolic Newmark step, rollout and simulation."""

@@ -1,0 +1,222 @@
+"""The reduced nonlinear system in plain NumPy data (MODEL.md sections 6-7).
+
+:class:`ReducedSystem` gathers everything the time integration needs from a case and its
+:class:`~drillopt.modes.ReducedModel`: the matrix pieces, the rows of the basis at the bit, the top
+and every node, the bit-rock and contact constants, and the options that shape the equations.
+It holds no CasADi object, so it pickles and is shared by the symbolic step
+(:mod:`drillopt.dynamics.newmark`) and the NumPy reference (:mod:`drillopt.dynamics.reference`).
+
+Equations (seed eqs. 19-23 with f_ke = f_se = 0, MODEL.md section 7), in deviations from the
+prestressed state:
+
+    M_r q'' + C_r(z) q' + K_r(z) q = phi_bit,u (f_bit + f_c) + phi_bit,x t_bit
+        - phi_top,u (W_0 - w_0) + sum_nodes (phi_v F_y + phi_w F_z + phi_x T_x) + b lambda,
+    b^T q = Omega t   (b = phi_top,x: the imposed top rotation; lambda is the top-drive torque),
+
+with z = (f_c, U_in, Omega) the setpoints and W_0 - w_0 the hook-load deviation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drillopt.case import Case
+from drillopt.fe.mesh import DOF
+from drillopt.modes import ReducedModel
+
+#: Order of the parameter vector p of every dynamics Function.
+PARAMETERS = ("bit_force", "inlet_velocity", "rotary_speed", "hook_load_deviation")
+STARTS = ("seed", "steady")
+METHODS = ("newton", "fixed-point")
+
+
+@dataclass(frozen=True)
+class DynamicsOptions:
+    """Options of the time integration and of the forces.
+
+    Attributes
+    ----------
+    dt : float
+        Time step (s).
+    t_end : float
+        Simulated time (s).
+    method : {"newton", "fixed-point"}
+        Correction of the nonlinear forces in each Newmark step: "newton" solves the bit-rock law
+        (the stiff force) by Newton's method on the bit's two speeds and the contact forces by
+        fixed point; "fixed-point" evaluates every force at the previous iterate.
+    tol : float
+        Convergence of the correction: the change of the modal velocities, relative to their
+        largest entry.
+    max_iter : int
+        Iteration cap per step.
+    bit_rock, contact, damping : bool
+        Switch the bit-rock law, the borehole contacts and all damping on or off.
+    start : {"seed", "steady"}
+        "seed": the prestressed configuration rotating rigidly at Omega with the steady ROP
+        (MODEL.md section 6); "steady": the steady twisted state of the setpoint plus a bit-speed
+        perturbation ``steady_perturbation`` (fraction of Omega) in the first torsional mode.
+    steady_perturbation : float
+        See ``start``.
+    initial_deflection : float
+        Amplitude (m) of an initial deflection in the first lateral mode of each plane (0: off).
+    eccentricity : float
+        Mass eccentricity (m) of the collars (last section): a rotating unbalance force
+        rho A l e Omega^2 at its nodes (0: off, as in the seed).
+    """
+
+    dt: float = 1e-3
+    t_end: float = 20.0
+    method: str = "newton"
+    tol: float = 1e-10
+    max_iter: int = 30
+    bit_rock: bool = True
+    contact: bool = True
+    damping: bool = True
+    start: str = "seed"
+    steady_perturbation: float = 0.01
+    initial_deflection: float = 0.0
+    eccentricity: float = 0.0
+
+    def __post_init__(self) -> None:
+        problems = []
+        if not (self.dt > 0):
+            problems.append(f"dt: got {self.dt!r}, expected a time step > 0 s")
+        if not (self.t_end > 0):
+            problems.append(f"t_end: got {self.t_end!r}, expected a duration > 0 s")
+        elif self.dt > 0 and self.t_end < self.dt:
+            problems.append(f"t_end: got {self.t_end!r}, expected at least one step dt = {self.dt}")
+        if self.method not in METHODS:
+            problems.append(f"method: got {self.method!r}, expected one of {METHODS}")
+        if self.start not in STARTS:
+            problems.append(f"start: got {self.start!r}, expected one of {STARTS}")
+        if not (self.tol > 0):
+            problems.append(f"tol: got {self.tol!r}, expected > 0")
+        if not (isinstance(self.max_iter, int) and self.max_iter >= 1):
+            problems.append(f"max_iter: got {self.max_iter!r}, expected an integer >= 1")
+        if self.initial_deflection < 0 or self.eccentricity < 0:
+            problems.append(
+                f"initial_deflection, eccentricity: got {self.initial_deflection!r}, "
+                f"{self.eccentricity!r}, expected values >= 0 m"
+            )
+        if problems:
+            raise ValueError("; ".join(problems))
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.t_end / self.dt))
+
+
+@dataclass(frozen=True)
+class ReducedSystem:
+    """Everything the integrators need, as NumPy data (see the module docstring).
+
+    Attributes
+    ----------
+    reduced : ReducedModel
+        Matrix pieces on the fixed basis.
+    options : DynamicsOptions
+        Integration and force options.
+    bit_rock : tuple of float
+        (a1, a2, a3, a4, a5, e).
+    contact_stiffness, contact_friction : float
+        k_ip (N/m), mu_ip.
+    clearance, outer_radius : numpy.ndarray
+        R_ch - R_o and R_o at every node (m); a node at a joint takes the larger pipe.
+    unbalance : numpy.ndarray
+        rho A l e per node (kg m): the unbalance force is unbalance * Omega^2.
+    hook_load_mean : float
+        w_0 = w_2 - f_c of the reference setpoint (N), MODEL.md section 8.
+    rows : dict
+        "bit_axial", "bit_torsion", "top_axial", "top_torsion" (n,), "v", "w", "torsion"
+        (n_nodes, n): rows of phi.
+    """
+
+    reduced: ReducedModel
+    options: DynamicsOptions
+    bit_rock: tuple[float, float, float, float, float, float]
+    contact_stiffness: float
+    contact_friction: float
+    clearance: np.ndarray
+    outer_radius: np.ndarray
+    unbalance: np.ndarray
+    hook_load_max: float
+    rows: dict[str, np.ndarray] = field(repr=False)
+    rigid_axial: int = -1
+    rigid_torsional: int = -1
+    first_torsional: int = -1
+    first_lateral: tuple[int, ...] = ()
+
+    @property
+    def n(self) -> int:
+        return self.reduced.n_modes
+
+    def default_parameters(self, case: Case) -> np.ndarray:
+        """p = (f_c, U_in, Omega, W_0 - w_0) of the case's operating point (deviation 0)."""
+        return np.array(
+            [case.operating_point.bit_force, case.fluid.inlet_velocity,
+             case.operating_point.rotary_speed, 0.0]
+        )
+
+
+def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) -> ReducedSystem:
+    """Collect the data of :class:`ReducedSystem` from a case and its reduced model."""
+    br = case.bit_rock
+    phi = reduced.phi
+    n_nodes = reduced.node_x.size
+    # node geometry: outer radius of the adjacent section with the larger pipe
+    x = reduced.node_x
+    secs = case.sections
+    bounds = np.cumsum([0.0] + [s.length for s in secs])
+    r_o = np.zeros(n_nodes)
+    unb = np.zeros(n_nodes)
+    for k, s in enumerate(secs):
+        inside = (x >= bounds[k] - 1e-9 * bounds[-1]) & (x <= bounds[k + 1] + 1e-9 * bounds[-1])
+        r_o[inside] = np.maximum(r_o[inside], s.outer_diameter / 2)
+    if options.eccentricity > 0:
+        last = secs[-1]
+        le = last.length / last.elements
+        m_node = last.material.density * last.area * le
+        idx = np.flatnonzero(x >= bounds[-2] - 1e-9 * bounds[-1])
+        unb[idx] = m_node * options.eccentricity
+        unb[idx[0]] *= 0.5
+        unb[idx[-1]] *= 0.5
+    rows = {
+        "bit_axial": phi[6 * (n_nodes - 1) + DOF.U].copy(),
+        "bit_torsion": phi[6 * (n_nodes - 1) + DOF.TX].copy(),
+        "top_axial": phi[DOF.U].copy(),
+        "top_torsion": phi[DOF.TX].copy(),
+        "v": phi[DOF.V :: 6].copy(),
+        "w": phi[DOF.W :: 6].copy(),
+        "torsion": phi[DOF.TX :: 6].copy(),
+    }
+    types, dirs = reduced.types, reduced.directions
+    rigid_ax = next((i for i, (t, d) in enumerate(zip(types, dirs)) if t == "rigid" and d == "axial"), -1)
+    rigid_t = next(
+        (i for i, (t, d) in enumerate(zip(types, dirs)) if t == "rigid" and d == "torsional"), -1
+    )
+    first_t = next((i for i, t in enumerate(types) if t == "torsional"), -1)
+    lat = [i for i, t in enumerate(types) if t == "lateral"]
+    first_lat: list[int] = []
+    for plane in ("v", "w"):
+        for i in lat:
+            if np.abs(rows[plane][:, i]).max() > 0:
+                first_lat.append(i)
+                break
+    return ReducedSystem(
+        reduced=reduced,
+        options=options,
+        bit_rock=(br.a1, br.a2, br.a3, br.a4, br.a5, br.regularisation),
+        contact_stiffness=case.contact.stiffness,
+        contact_friction=case.contact.friction,
+        clearance=case.borehole.diameter / 2 - r_o,
+        outer_radius=r_o,
+        unbalance=unb,
+        hook_load_max=case.hook_load.maximum,
+        rows=rows,
+        rigid_axial=rigid_ax,
+        rigid_torsional=rigid_t,
+        first_torsional=first_t,
+        first_lateral=tuple(first_lat),
+    )
