@@ -51,10 +51,11 @@ class SymbolicSystem:
     Attributes
     ----------
     setup : casadi.Function
-        p -> (P, pc, Pl, sc, C, K, x0): the bordered inverse, damping and stiffness at the
-        setpoint, and the initial state x0 = (q0, v0, a0).
+        p -> (*CONSTANTS, x0): the bordered inverse [P, pc; Pl, sc], damping C and stiffness K
+        at the setpoint, PB = P B^T and G = gamma h B P B^T for the bit (B: the bit's rows of
+        phi), the constant forces, and the initial state x0 = (q0, v0, a0).
     step : casadi.Function
-        (x, t1, p, P, pc, Pl, sc, C, K) -> (x1, lambda, iterations, converged).
+        (x, t1, p, *CONSTANTS) -> (x1, lambda, iterations, converged).
     forces : casadi.Function
         (q, v, t, p) -> generalized nonlinear force (bit, contact, hook, unbalance).
     """
@@ -65,14 +66,14 @@ class SymbolicSystem:
     n: int
 
     def rollout(self, n_steps: int) -> ca.Function:
-        """(x0, t0, p, P, pc, Pl, sc, C, K) -> (X, lambda, iterations, converged) for n_steps.
+        """(x0, t0, p, *CONSTANTS) -> (X, lambda, iterations, converged) for n_steps.
 
         X holds the states after each step as columns (3 n x n_steps).
         """
         h = self._h
         x0 = ca.MX.sym("x0", 3 * self.n)
         t0 = ca.MX.sym("t0")
-        ins = [ca.MX.sym(self.setup.name_out(i), self.setup.sparsity_out(i)) for i in range(6)]
+        ins = [ca.MX.sym(nm, self.setup.sparsity_out(nm)) for nm in CONSTANTS]
         p = ca.MX.sym("p", self.setup.size_in(0))
         tgrid = t0 + h * ca.DM(np.arange(1, n_steps + 1)).T
         acc = self.step.mapaccum("acc", n_steps)
@@ -81,7 +82,7 @@ class SymbolicSystem:
             f"rollout_{n_steps}",
             [x0, t0, p, *ins],
             [X, lam, it, conv],
-            ["x0", "t0", "p", "P", "pc", "Pl", "sc", "C", "K"],
+            ["x0", "t0", "p", *CONSTANTS],
             ["X", "top_torque", "iterations", "converged"],
         )
 
@@ -91,15 +92,20 @@ class SymbolicSystem:
 def _matrices(rs: ReducedSystem, p):
     red = rs.reduced
     f_c, u_in = p[0], p[1]
-    M = ca.DM(red.mass)
-    K = ca.DM(red.stiffness_0) + u_in**2 * ca.DM(red.stiffness_u2) - f_c * ca.DM(red.stiffness_fc)
+    # exact zeros (between the independent blocks of the basis) are dropped structurally
+    M = _sparse_dm(red.mass)
+    K = (
+        _sparse_dm(red.stiffness_0)
+        + u_in**2 * _sparse_dm(red.stiffness_u2)
+        - f_c * _sparse_dm(red.stiffness_fc)
+    )
     if rs.options.damping:
         C = (
             red.rayleigh_mass * M
             + red.rayleigh_stiffness * K
-            + ca.DM(red.fluid_damping_0)
-            + u_in * ca.DM(red.fluid_damping_u)
-            + ca.DM(red.rigid_damping)
+            + _sparse_dm(red.fluid_damping_0)
+            + u_in * _sparse_dm(red.fluid_damping_u)
+            + _sparse_dm(red.rigid_damping)
         )
     else:
         C = ca.DM.zeros(rs.n, rs.n)
@@ -154,7 +160,7 @@ def _initial_state(rs: ReducedSystem, p, M, C, K):
     a1, a2, a3, _, _, e = rs.bit_rock
     q0 = ca.MX.zeros(n)
     v0 = ca.MX.zeros(n)
-    b = ca.DM(rows["top_torsion"])
+    b = _sparse_dm(rows["top_torsion"])
     if rs.rigid_torsional >= 0:
         e_rt = np.zeros(n)
         e_rt[rs.rigid_torsional] = 1.0 / rows["top_torsion"][rs.rigid_torsional]
@@ -192,110 +198,128 @@ def _initial_state(rs: ReducedSystem, p, M, C, K):
     return ca.vertcat(q0, v0, sol[:n])
 
 
+def _block_inverse(A: ca.MX) -> ca.MX:
+    """Inverse of A block by block along the connected components of its sparsity.
+
+    The blocks of the basis (axial, torsional with the constraint border, lateral per plane) are
+    independent, so the inverse keeps their exact zeros and the step skips them.
+    """
+    import scipy.sparse as sp
+    import scipy.sparse.csgraph as csgraph
+
+    spA = A.sparsity()
+    n = spA.size1()
+    rows, cols = spA.get_triplet()
+    graph = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    n_comp, labels = csgraph.connected_components(graph, directed=False)
+    inv = ca.MX(n, n)
+    for c in range(n_comp):
+        idx = np.flatnonzero(labels == c)
+        E = ca.DM(sp.coo_matrix((np.ones(idx.size), (np.arange(idx.size), idx)),
+                                shape=(idx.size, n)).toarray())
+        E = ca.sparsify(E)
+        block = ca.solve(A[idx.tolist(), idx.tolist()], ca.DM.eye(idx.size), "qr")
+        inv = inv + ca.mtimes(E.T, ca.mtimes(block, E))
+    return inv
+
+
+#: Names of the per-run constants computed by the setup Function, in order.
+CONSTANTS = ("P", "pc", "Pl", "sc", "C", "K", "PB", "G", "f_const")
+
+
 def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     """Build the setup, step and force Functions of a reduced system."""
     n, opts, rows = rs.n, rs.options, rs.rows
     h = opts.dt
+    newton = opts.method == "newton" and opts.bit_rock
+    B = _sparse_dm(np.vstack([rows["bit_axial"], rows["bit_torsion"]]))  # 2 x n
+    b = _sparse_dm(rows["top_torsion"])
+
+    # -- setup: per-run constants (MX) -----------------------------------------------------------
     p = ca.MX.sym("p", 4)
     M, C, K = _matrices(rs, p)
-    b = ca.DM(rows["top_torsion"])
     S = M + GAMMA * h * C + BETA * h * h * K
     A = ca.vertcat(ca.horzcat(S, -b), ca.horzcat(b.T, ca.DM.zeros(1, 1)))
-    Ainv = ca.solve(A, ca.DM.eye(n + 1), "qr")
+    Ainv = _block_inverse(A)
+    P = Ainv[:n, :n]
+    PB = ca.mtimes(P, B.T)
+    G = GAMMA * h * ca.mtimes(B, PB)
+    f_const = -_sparse_dm(rows["top_axial"]) * p[3]  # hook force deviation -(W_0 - w_0), upward
     x0 = _initial_state(rs, p, M, C, K)
-    setup = ca.Function(
-        "setup",
-        [p],
-        [Ainv[:n, :n], Ainv[:n, n], Ainv[n, :n], Ainv[n, n], C, K, x0],
-        ["p"],
-        ["P", "pc", "Pl", "sc", "C", "K", "x0"],
-    )
+    consts = [P, Ainv[:n, n], Ainv[n, :n], Ainv[n, n], C, K, PB, G, f_const]
+    setup = ca.Function("setup", [p], [*consts, x0], ["p"], [*CONSTANTS, "x0"])
+    sp = {nm: setup.sparsity_out(i) for i, nm in enumerate(CONSTANTS)}
 
-    # -- generalized forces (SX) -------------------------------------------------------------
+    # -- generalized forces (SX), for reports and tests ---------------------------------------
     qs, vs, ts, ps = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("t"), ca.SX.sym("p", 4)
     forces = ca.Function("forces", [qs, vs, ts, ps], [_generalized_forces(rs, qs, vs, ts, ps)],
                          ["q", "v", "t", "p"], ["f"])
 
     # -- one correction iteration (SX) --------------------------------------------------------
-    a_k = ca.SX.sym("a", n)
+    a_k, f_k = ca.SX.sym("a", n), ca.SX.sym("f", n)
     q_t, v_t, a_lin = ca.SX.sym("q_t", n), ca.SX.sym("v_t", n), ca.SX.sym("a_lin", n)
-    Ps = ca.SX.sym("P", n, n)
-    t1 = ca.SX.sym("t1")
+    Ps, PBs, Gs = ca.SX.sym("P", sp["P"]), ca.SX.sym("PB", sp["PB"]), ca.SX.sym("G", sp["G"])
     q_k = q_t + BETA * h * h * a_k
     v_k = v_t + GAMMA * h * a_k
-    if opts.method == "fixed-point" or not opts.bit_rock:
-        f_new = _generalized_forces(rs, q_k, v_k, t1, ps)
-        a_new = a_lin + ca.mtimes(Ps, f_new)
-    else:
-        # everything but the bit-rock law at the current iterate
-        f_rest = _generalized_forces_without_bit(rs, q_k, v_k, t1, ps)
-        a_c = a_lin + ca.mtimes(Ps, f_rest)
-        B = ca.DM(np.vstack([rows["bit_axial"], rows["bit_torsion"]]))  # 2 x n
+    # a_lin already holds the state-independent forces (hook, unbalance)
+    f_rest = _contact_force(rs, q_k, v_k)
+    a_c = a_lin + ca.mtimes(Ps, f_rest)
+    if opts.bit_rock:
         y = ca.SX.sym("y", 2)
         f_bit, t_bit = bit_rock(y[0], y[1], *rs.bit_rock)
         F = ca.vertcat(f_bit + ps[0], t_bit)
-        dF = ca.jacobian(F, y)
-        Ffun = ca.Function("F", [y, ps], [F, dF])
+        Ffun = ca.Function("F", [y, ps], [F, ca.jacobian(F, y)])
         y_k = ca.mtimes(B, v_k)
-        y_lin = ca.mtimes(B, v_t + GAMMA * h * a_c)
-        G = GAMMA * h * ca.mtimes(B, ca.mtimes(Ps, B.T))
-        F_k, dF_k = Ffun(y_k, ps)
-        R = y_k - y_lin - ca.mtimes(G, F_k)
-        J = ca.DM.eye(2) - ca.mtimes(G, dF_k)
-        det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
-        step_y = ca.vertcat(J[1, 1] * R[0] - J[0, 1] * R[1], -J[1, 0] * R[0] + J[0, 0] * R[1]) / det
-        y_new = y_k - step_y
-        F_new, _ = Ffun(y_new, ps)
+        if newton:
+            # Newton step on y = y_lin + G F(y) with the contact forces frozen
+            y_lin = ca.mtimes(B, v_t + GAMMA * h * a_c)
+            F_k, dF_k = Ffun(y_k, ps)
+            R = y_k - y_lin - ca.mtimes(Gs, F_k)
+            J = ca.DM.eye(2) - ca.mtimes(Gs, dF_k)
+            det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+            dy = ca.vertcat(J[1, 1] * R[0] - J[0, 1] * R[1], J[0, 0] * R[1] - J[1, 0] * R[0])
+            F_new, _ = Ffun(y_k - dy / det, ps)
+        else:
+            F_new, _ = Ffun(y_k, ps)
+        a_new = a_c + ca.mtimes(PBs, F_new)
         f_new = f_rest + ca.mtimes(B.T, F_new)
-        a_new = a_c + ca.mtimes(Ps, ca.mtimes(B.T, F_new))
+    else:
+        a_new, f_new = a_c, f_rest
     v_new = v_t + GAMMA * h * a_new
     err = ca.norm_inf(GAMMA * h * (a_new - a_k)) / (ca.norm_inf(v_new) + 1e-300)
-    body_ins = [a_k, q_t, v_t, a_lin, Ps, t1, ps]
-    body = ca.Function("body", body_ins, [a_new, f_new, err])
-    f_dummy = ca.SX.sym("f", n)
-    skip = ca.Function("skip", [a_k, f_dummy, q_t, v_t, a_lin, Ps, t1, ps], [a_k, f_dummy, 0])
-    body2 = ca.Function("body2", [a_k, f_dummy, q_t, v_t, a_lin, Ps, t1, ps],
-                        body(a_k, q_t, v_t, a_lin, Ps, t1, ps))
-    iterate = ca.Function.if_else("iterate", skip, body2)
+    ins = [a_k, f_k, q_t, v_t, a_lin, Ps, PBs, Gs, ps]
+    body = ca.Function("body", ins, [a_new, f_new, err])
+    skip = ca.Function("skip", ins, [a_k, f_k, 0])
+    iterate = ca.Function.if_else("iterate", skip, body)
 
     # -- the step (MX) ------------------------------------------------------------------------
-    x = ca.MX.sym("x", 3 * n)
-    tm = ca.MX.sym("t1")
-    pm = ca.MX.sym("p", 4)
-    P, pc, Pl = ca.MX.sym("P", n, n), ca.MX.sym("pc", n), ca.MX.sym("Pl", 1, n)
-    sc, Cm, Km = ca.MX.sym("sc"), ca.MX.sym("C", n, n), ca.MX.sym("K", n, n)
+    x, tm, pm = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", 4)
+    cs = {nm: ca.MX.sym(nm, sp[nm]) for nm in CONSTANTS}
     q, v, a = x[:n], x[n : 2 * n], x[2 * n :]
     qt = q + h * v + h * h * (0.5 - BETA) * a
     vt = v + h * (1 - GAMMA) * a
     r_c = (pm[2] * tm - ca.dot(b, qt)) / (BETA * h * h)
-    g = -ca.mtimes(Cm, vt) - ca.mtimes(Km, qt)
-    al = ca.mtimes(P, g) + pc * r_c
-    ll = ca.mtimes(Pl, g) + sc * r_c
+    g = cs["f_const"] + _unbalance_force(rs, tm, pm[2]) - ca.mtimes(cs["C"], vt) - ca.mtimes(
+        cs["K"], qt
+    )
+    al = ca.mtimes(cs["P"], g) + cs["pc"] * r_c
+    ll = ca.mtimes(cs["Pl"], g) + cs["sc"] * r_c
     ak, fk = a, ca.MX.zeros(n)
-    done = ca.MX(0)
-    iters = ca.MX(0)
+    done, iters = ca.MX(0), ca.MX(0)
     for _ in range(opts.max_iter):
         iters = iters + (1 - done)
-        ak, fk, err = iterate(done, ak, fk, qt, vt, al, P, tm, pm)
+        ak, fk, err = iterate(done, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], pm)
         done = ca.logic_or(done, err < opts.tol)
     q1 = qt + BETA * h * h * ak
     v1 = vt + GAMMA * h * ak
-    lam = ll + ca.mtimes(Pl, fk)
+    lam = ll + ca.mtimes(cs["Pl"], fk)
     step = ca.Function(
         "step",
-        [x, tm, pm, P, pc, Pl, sc, Cm, Km],
+        [x, tm, pm, *cs.values()],
         [ca.vertcat(q1, v1, ak), lam, iters, done],
-        ["x", "t1", "p", "P", "pc", "Pl", "sc", "C", "K"],
+        ["x", "t1", "p", *CONSTANTS],
         ["x1", "top_torque", "iterations", "converged"],
     )
     out = SymbolicSystem(setup=setup, step=step, forces=forces, n=n)
     out._h = h
     return out
-
-
-def _generalized_forces_without_bit(rs: ReducedSystem, q, v, t, p):
-    rows = rs.rows
-    f = -_sparse_dm(rows["top_axial"]) * p[3]
-    f += _contact_force(rs, q, v)
-    f += _unbalance_force(rs, t, p[2])
-    return f
