@@ -11,16 +11,19 @@ Regularisations (smooth, stated once here):
 - sign(w) of the rubbing torque is Z(w) with the speed ``SIGN_SPEED`` (0.01 rad/s), the same
   algebraic form as the bit-rock law;
 - the contact onset max(r - c, 0) is the smooth ramp ((r - c) + sqrt((r - c)^2 + d^2)) / 2 with
-  d = ``CONTACT_SMOOTHING`` (1e-6 m, far below the clearance of 35 mm); the radius is
+  d = ``CONTACT_SMOOTHING`` (1e-7 m, far below the clearance of 35 mm; out of contact the
+  normal force is then below k_ip d^2 / (4 c), 7e-6 N for the seed); the radius is
   r = sqrt(v^2 + w^2 + r_0^2), r_0 = 1e-12 m, so that v / r stays defined at the axis.
 """
 
 from __future__ import annotations
 
+import numpy as np
+
 #: speed (rad/s) of the regularised sign() of the rubbing torque
 SIGN_SPEED = 0.01
 #: width (m) of the smoothed contact onset
-CONTACT_SMOOTHING = 1e-6
+CONTACT_SMOOTHING = 1e-7
 #: radius (m) that keeps v / r defined on the axis
 AXIS_RADIUS = 1e-12
 #: speed (rad/s) that keeps the bit-rock law's 1 / Z^2 finite at exactly zero bit speed
@@ -30,6 +33,25 @@ BIT_STOP_SPEED = 1e-8
 def regularised_sign(w, e):
     """Z(w) = w / sqrt(w^2 + e^2), the seed's regularisation (|Z| < 1, Z ~ sign(w) for |w| >> e)."""
     return w / (w * w + e * e) ** 0.5
+
+
+def _where(cond, a, b):
+    """Elementwise choice that works on NumPy values and CasADi expressions."""
+    if type(cond).__module__.startswith("casadi"):
+        import casadi as ca
+
+        return ca.if_else(cond, a, b)
+    return np.where(cond, a, b)
+
+
+def smooth_ramp(g, d):
+    """((g + sqrt(g^2 + d^2)) / 2, the smoothed max(g, 0), written without cancellation.
+
+    For g < 0 the equal form d^2 / (2 (sqrt(g^2 + d^2) - g)) avoids subtracting two nearly
+    equal numbers (the force out of contact is then exact to round-off, not to 1e-7).
+    """
+    s = (g * g + d * d) ** 0.5
+    return _where(g > 0, 0.5 * (g + s), 0.5 * d * d / (s - g))
 
 
 def bit_rock(rop, bit_speed, a1, a2, a3, a4, a5, e):
@@ -91,8 +113,7 @@ def contact(v, w, spin, clearance, stiffness, friction, outer_radius):
         F = -k_ip (r - c)_+ (v, w) / r, T_x = -mu_ip F_n R_o sign(theta_x').
     """
     r = (v * v + w * w + AXIS_RADIUS * AXIS_RADIUS) ** 0.5
-    gap = r - clearance
-    pen = 0.5 * (gap + (gap * gap + CONTACT_SMOOTHING * CONTACT_SMOOTHING) ** 0.5)
+    pen = smooth_ramp(r - clearance, CONTACT_SMOOTHING)
     f_n = stiffness * pen
     f_y = -f_n * v / r
     f_z = -f_n * w / r

@@ -1,0 +1,282 @@
+"""``simulate(case, ...)``: one run of the reduced nonlinear model, returned as a Result.
+
+The run is cut into chunks of ``chunk`` steps; each chunk is one call of the compiled rollout
+(:meth:`drillopt.dynamics.newmark.SymbolicSystem.rollout`), so that progress can be reported and a
+diverging run is stopped early with what was computed kept.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from drillopt.case import Case
+from drillopt.dynamics.compile import CompiledFunction, compiled
+from drillopt.dynamics.forces import bit_rock, contact
+from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem, build_functions
+from drillopt.dynamics.system import DynamicsOptions, ReducedSystem, reduced_system
+from drillopt.model import Model, build_model
+from drillopt.results import Result
+
+#: Steps per call of the compiled rollout.
+DEFAULT_CHUNK = 1000
+#: A state entry above this magnitude (mass-normalised modal units) is a divergence.
+DIVERGENCE_LIMIT = 1e12
+
+
+class SimulationError(RuntimeError):
+    """A run diverged or produced NaN. ``result`` holds the steps computed before it."""
+
+    def __init__(self, message: str, result: Result | None) -> None:
+        super().__init__(message)
+        self.result = result
+
+
+@dataclass
+class Simulator:
+    """A case's model, its reduced system and compiled rollout, reusable across runs.
+
+    Build with :func:`simulator`; call :meth:`run` with setpoints.
+    """
+
+    case: Case
+    model: Model
+    system: ReducedSystem
+    symbolic: SymbolicSystem
+    setup: CompiledFunction
+    rollout: CompiledFunction
+    chunk: int
+    build_time_s: float
+
+    def parameters(
+        self,
+        bit_force: float | None = None,
+        rotary_speed: float | None = None,
+        inlet_velocity: float | None = None,
+        hook_load_deviation: float = 0.0,
+    ) -> np.ndarray:
+        """p = (f_c, U_in, Omega, W_0 - w_0), defaults from the case."""
+        op, fl = self.case.operating_point, self.case.fluid
+        p = np.array(
+            [
+                op.bit_force if bit_force is None else bit_force,
+                fl.inlet_velocity if inlet_velocity is None else inlet_velocity,
+                op.rotary_speed if rotary_speed is None else rotary_speed,
+                hook_load_deviation,
+            ],
+            float,
+        )
+        names = ("bit_force", "inlet_velocity", "rotary_speed", "hook_load_deviation")
+        for nm, val in zip(names, p, strict=True):
+            if not np.isfinite(val):
+                raise ValueError(f"{nm}: got {val!r}, expected a finite number")
+        if p[0] < 0:
+            raise ValueError(f"bit_force: got {p[0]!r} N, expected >= 0")
+        if p[1] < 0:
+            raise ValueError(f"inlet_velocity: got {p[1]!r} m/s, expected >= 0")
+        return p
+
+    def run(
+        self,
+        p: np.ndarray | None = None,
+        progress: Callable[[float, float], None] | None = None,
+        keep_states: bool = False,
+    ) -> Result:
+        """Integrate over ``options.t_end`` at parameters ``p`` (default: the case's).
+
+        Parameters
+        ----------
+        p : array_like, optional
+            (f_c, U_in, Omega, W_0 - w_0) in SI units; see :meth:`parameters`.
+        progress : callable, optional
+            Called after each chunk with (simulated time, end time).
+        keep_states : bool
+            Also store the modal states q, v in the Result.
+
+        Raises
+        ------
+        SimulationError
+            On NaN or divergence: says at what time and in which quantity; its ``result``
+            holds the steps before.
+        """
+        p = self.parameters() if p is None else np.asarray(p, float)
+        opts = self.system.options
+        n = self.system.n
+        t0 = time.perf_counter()
+        out = self.setup.function(p)
+        consts, x = out[:-1], np.array(out[-1]).ravel()
+        n_steps = opts.n_steps
+        h = opts.dt
+        X = np.empty((n_steps + 1, 3 * n))
+        X[0] = x
+        lam = np.full(n_steps + 1, np.nan)
+        its = np.zeros(n_steps + 1, int)
+        conv = np.ones(n_steps + 1, bool)
+        done = 0
+        error = None
+        while done < n_steps:
+            Xc, lc, ic, cc = self.rollout.function(x, done * h, p, *consts)
+            Xc = np.array(Xc).T
+            m = min(self.chunk, n_steps - done)
+            X[done + 1 : done + 1 + m] = Xc[:m]
+            lam[done + 1 : done + 1 + m] = np.array(lc).ravel()[:m]
+            its[done + 1 : done + 1 + m] = np.array(ic).ravel()[:m]
+            conv[done + 1 : done + 1 + m] = np.array(cc).ravel()[:m] > 0.5
+            bad = ~np.isfinite(Xc[:m]).all(axis=1) | (np.abs(Xc[:m]).max(axis=1) > DIVERGENCE_LIMIT)
+            if bad.any():
+                k = int(np.argmax(bad))
+                error = self._describe_divergence(Xc[k], done + 1 + k, p)
+                done = done + k
+                break
+            done += m
+            x = Xc[m - 1]
+            if progress is not None:
+                progress(done * h, n_steps * h)
+        wall = time.perf_counter() - t0
+        result = self._result(X[: done + 1], lam[: done + 1], its[: done + 1], conv[: done + 1],
+                              p, wall, keep_states)
+        if error is not None:
+            raise SimulationError(error, result)
+        return result
+
+    def _describe_divergence(self, x: np.ndarray, step: int, p: np.ndarray) -> str:
+        n = self.system.n
+        t = step * self.system.options.dt
+        rows = self.system.rows
+        checks = {
+            "rop (bit axial speed)": rows["bit_axial"] @ x[n : 2 * n],
+            "bit speed": rows["bit_torsion"] @ x[n : 2 * n],
+            "lateral displacement": np.abs(rows["v"] @ x[:n]).max(),
+        }
+        bad = [k for k, v in checks.items() if not np.isfinite(v) or abs(v) > 1e6]
+        part = np.argmax(~np.isfinite(x) | (np.abs(x) > DIVERGENCE_LIMIT))
+        kind = ("displacement", "velocity", "acceleration")[part // n]
+        return (
+            f"simulation diverged at t = {t:.6g} s (step {step}): modal {kind} of mode "
+            f"{part % n} ({self.system.reduced.types[part % n]}) is {x[part]!r}; "
+            f"quantities out of range: {', '.join(bad) or 'none yet'}; "
+            f"dt = {self.system.options.dt} s, method {self.system.options.method}, "
+            f"setpoint p = {p.tolist()}"
+        )
+
+    def _result(self, X, lam, its, conv, p, wall, keep_states) -> Result:
+        rs = self.system
+        n = rs.n
+        t = np.arange(X.shape[0]) * rs.options.dt
+        Q, V = X[:, :n], X[:, n : 2 * n]
+        rop = V @ rs.rows["bit_axial"]
+        w_bit = V @ rs.rows["bit_torsion"]
+        if rs.options.bit_rock:
+            f_bit, t_bit = bit_rock(rop, w_bit, *rs.bit_rock)
+        else:
+            f_bit, t_bit = np.zeros_like(rop), np.zeros_like(rop)
+        v_nodes = Q @ rs.rows["v"].T
+        w_nodes = Q @ rs.rows["w"].T
+        spin = V @ rs.rows["torsion"].T
+        _, _, _, f_n = contact(v_nodes, w_nodes, spin, rs.clearance, rs.contact_stiffness,
+                               rs.contact_friction, rs.outer_radius)
+        if not rs.options.contact:
+            f_n = np.zeros_like(f_n)
+        hook = rs.hook_load_max - p[0] + p[3]
+        states = {"q": Q, "v": V} if keep_states else None
+        return Result.from_arrays(
+            time=t,
+            node_x=rs.reduced.node_x,
+            rop=rop,
+            bit_speed=w_bit,
+            torque_on_bit=t_bit,
+            force_on_bit=f_bit,
+            top_drive_torque=lam,
+            hook_load=np.full_like(t, hook),
+            lateral_displacement=np.hypot(v_nodes, w_nodes),
+            contact_force=f_n,
+            iterations=its,
+            converged=conv,
+            attrs={
+                "case": self.case.name,
+                "bit_force_n": float(p[0]),
+                "inlet_velocity_m_per_s": float(p[1]),
+                "rotary_speed_rad_per_s": float(p[2]),
+                "hook_load_deviation_n": float(p[3]),
+                "options": dataclasses.asdict(rs.options),
+                "backend": self.rollout.backend,
+                "wall_time_s": wall,
+                "n_modes": n,
+                "n_elements": self.model.fe.mesh.n_elements,
+            },
+            states=states,
+        )
+
+
+def simulator(
+    case: Case,
+    options: DynamicsOptions | None = None,
+    model: Model | None = None,
+    compiler: str | None = "auto",
+    chunk: int = DEFAULT_CHUNK,
+) -> Simulator:
+    """Build the model (unless given), the CasADi Functions and compile the rollout."""
+    options = DynamicsOptions() if options is None else options
+    t0 = time.perf_counter()
+    model = build_model(case) if model is None else model
+    rs = reduced_system(case, model.reduced, options)
+    sym = build_functions(rs)
+    chunk = max(1, min(chunk, options.n_steps))
+    roll = sym.rollout(chunk)
+    build = time.perf_counter() - t0
+    setup = compiled(sym.setup, compiler)
+    rollout = compiled(roll, compiler)
+    return Simulator(case, model, rs, sym, setup, rollout, chunk, build)
+
+
+def simulate(
+    case: Case,
+    options: DynamicsOptions | None = None,
+    *,
+    bit_force: float | None = None,
+    rotary_speed: float | None = None,
+    inlet_velocity: float | None = None,
+    hook_load_deviation: float = 0.0,
+    model: Model | None = None,
+    compiler: str | None = "auto",
+    progress: Callable[[float, float], None] | None = None,
+    keep_states: bool = False,
+) -> Result:
+    """Simulate ``case`` (MODEL.md sections 6-7) and return a :class:`~drillopt.results.Result`.
+
+    Parameters
+    ----------
+    case : Case
+        The drill-string case; its operating point is the reference of the modal basis.
+    options : DynamicsOptions, optional
+        Time step, end time, iteration and force options.
+    bit_force, rotary_speed, inlet_velocity : float, optional
+        Setpoints in SI (N, rad/s, m/s); defaults from the case.
+    hook_load_deviation : float
+        W_0 - w_0 (N): a hook load above its mean lifts the string.
+    model : Model, optional
+        A model already built for ``case``.
+    compiler : str or None
+        "auto": compile to C when a compiler is found; None: CasADi's virtual machine.
+    progress : callable, optional
+        Called with (simulated time, end time) after each chunk.
+    keep_states : bool
+        Keep the modal states in the Result.
+
+    Returns
+    -------
+    Result
+    """
+    sim = simulator(case, options, model, compiler)
+    p = sim.parameters(bit_force, rotary_speed, inlet_velocity, hook_load_deviation)
+    res = sim.run(p, progress=progress, keep_states=keep_states)
+    res.attrs["build_time_s"] = sim.build_time_s
+    res.attrs["compile_time_s"] = sim.rollout.compile_time_s + sim.setup.compile_time_s
+    return res
+
+
+__all__ = ["CONSTANTS", "SimulationError", "Simulator", "simulate", "simulator"]
