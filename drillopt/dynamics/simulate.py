@@ -51,6 +51,8 @@ class Simulator:
     rollout: CompiledFunction
     chunk: int
     build_time_s: float
+    #: stop (SimulationError) at the first step whose correction did not converge
+    stop_on_nonconvergence: bool = True
 
     def parameters(
         self,
@@ -100,8 +102,9 @@ class Simulator:
         Raises
         ------
         SimulationError
-            On NaN or divergence: says at what time and in which quantity; its ``result``
-            holds the steps before.
+            On NaN or divergence, and on a step whose correction did not converge (unless
+            ``stop_on_nonconvergence`` is False): says at what time and in which quantity;
+            its ``result`` holds the steps before.
         """
         p = self.parameters() if p is None else np.asarray(p, float)
         opts = self.system.options
@@ -127,9 +130,15 @@ class Simulator:
             its[done + 1 : done + 1 + m] = np.array(ic).ravel()[:m]
             conv[done + 1 : done + 1 + m] = np.array(cc).ravel()[:m] > 0.5
             bad = ~np.isfinite(Xc[:m]).all(axis=1) | (np.abs(Xc[:m]).max(axis=1) > DIVERGENCE_LIMIT)
-            if bad.any():
-                k = int(np.argmax(bad))
-                error = self._describe_divergence(Xc[k], done + 1 + k, p)
+            unconverged = ~conv[done + 1 : done + 1 + m]
+            if bad.any() or (unconverged.any() and self.stop_on_nonconvergence):
+                k_bad = int(np.argmax(bad)) if bad.any() else m
+                k_unc = int(np.argmax(unconverged)) if unconverged.any() else m
+                k = min(k_bad, k_unc)
+                if k == k_bad:
+                    error = self._describe_divergence(Xc[k], done + 1 + k, p)
+                else:
+                    error = self._describe_nonconvergence(done + 1 + k)
                 done = done + k
                 break
             done += m
@@ -142,6 +151,14 @@ class Simulator:
         if error is not None:
             raise SimulationError(error, result)
         return result
+
+    def _describe_nonconvergence(self, step: int) -> str:
+        o = self.system.options
+        return (
+            f"the {o.method} correction did not converge at t = {step * o.dt:.6g} s (step {step}) "
+            f"within max_iter = {o.max_iter} iterations to tol = {o.tol:g}; use a smaller dt "
+            f"(now {o.dt} s), a larger max_iter, or method 'newton'"
+        )
 
     def _describe_divergence(self, x: np.ndarray, step: int, p: np.ndarray) -> str:
         n = self.system.n

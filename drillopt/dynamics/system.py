@@ -66,7 +66,7 @@ class DynamicsOptions:
         rho A l e Omega^2 at its nodes (0: off, as in the seed).
     """
 
-    dt: float = 1e-3
+    dt: float = 2e-3
     t_end: float = 20.0
     method: str = "newton"
     tol: float = 1e-10
