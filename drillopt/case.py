@@ -217,6 +217,22 @@ class HookLoadSupport:
 
 
 @dataclass(frozen=True)
+class Excitation:
+    """Optional lateral excitation (MODEL.md section 7); both off (0) by default, as in the seed.
+
+    Attributes
+    ----------
+    initial_deflection : float
+        Amplitude (m) of an initial deflection in the first lateral mode of each plane.
+    eccentricity : float
+        Mass eccentricity (m) of the last section (the collars): a rotating unbalance force.
+    """
+
+    initial_deflection: float = 0.0
+    eccentricity: float = 0.0
+
+
+@dataclass(frozen=True)
 class Basis:
     """How many normal modes of each type the reduced basis keeps (MODEL.md section 7)."""
 
@@ -236,7 +252,7 @@ class Case:
         Case name.
     sections : tuple of Section
         From the top to the bit.
-    borehole, fluid, bit_rock, contact, damping, operating_point, hook_load, basis
+    borehole, fluid, bit_rock, contact, damping, operating_point, hook_load, basis, excitation
         See the respective classes.
     stabilizers : tuple of Stabilizer
         Each must sit on a node of the mesh.
@@ -256,6 +272,7 @@ class Case:
     operating_point: OperatingPoint
     hook_load: HookLoadSupport
     basis: Basis = field(default_factory=Basis)
+    excitation: Excitation = field(default_factory=Excitation)
     stabilizers: tuple[Stabilizer, ...] = ()
     gravity: float = 9.81
     description: str = ""

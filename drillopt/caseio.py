@@ -40,6 +40,7 @@ from drillopt.case import (
     Case,
     Contact,
     Damping,
+    Excitation,
     Fluid,
     HookLoadSupport,
     Material,
@@ -199,6 +200,11 @@ _BASIS["rigid"] = _Field(
     "integer", example="2", choices=(0, 1, 2), required=False, default=_BASIS_DEFAULTS.rigid
 )
 
+_EXCITATION: dict[str, _Field] = {
+    "initial_deflection": _q("m", "0.01 m", required=False, default="0 m", **_NON_NEGATIVE),
+    "eccentricity": _q("m", "0.005 m", required=False, default="0 m", **_NON_NEGATIVE),
+}
+
 _TOP: dict[str, _Field] = {
     "name": _Field("text", example="ritto2009"),
     "description": _Field("text", example="...", required=False, default=""),
@@ -215,6 +221,7 @@ _TOP_TABLES: dict[str, bool] = {
     "operating_point": True,
     "hook_load": True,
     "basis": False,
+    "excitation": False,
 }
 _TOP_ARRAYS: dict[str, bool] = {"sections": True, "stabilizers": False}
 
@@ -608,6 +615,9 @@ def _build(data: Any, source: str) -> Case:
     operating_point = simple("operating_point", _OPERATING_POINT, OperatingPoint)
     hook_load = simple("hook_load", _HOOK_LOAD, HookLoadSupport)
     basis = simple("basis", _BASIS, Basis) if "basis" in top else Basis()
+    excitation = (
+        simple("excitation", _EXCITATION, Excitation) if "excitation" in top else Excitation()
+    )
 
     if ck.problems:
         raise CaseError(ck.problems, source)
@@ -625,6 +635,7 @@ def _build(data: Any, source: str) -> Case:
         operating_point=operating_point,
         hook_load=hook_load,
         basis=basis,
+        excitation=excitation,
     )
 
 
@@ -776,6 +787,8 @@ def case_to_dict(case: Case) -> dict[str, Any]:
     out["operating_point"] = _leaves(case.operating_point, _OPERATING_POINT)
     out["hook_load"] = _leaves(case.hook_load, _HOOK_LOAD)
     out["basis"] = {f.name: int(getattr(case.basis, f.name)) for f in dataclasses.fields(Basis)}
+    if case.excitation != Excitation():
+        out["excitation"] = _leaves(case.excitation, _EXCITATION)
     return out
 
 

@@ -124,8 +124,9 @@ def plot_time_series(result, path: str | os.PathLike, title: str = "") -> None:
         ax.grid(alpha=0.3)
     omega = result.attrs.get("rotary_speed_rad_per_s")
     if omega:
-        axes[1].axhline(omega * 60 / (2 * np.pi), color="grey", ls="--", lw=0.8,
-                        label="top-drive speed")
+        axes[1].axhline(
+            omega * 60 / (2 * np.pi), color="grey", ls="--", lw=0.8, label="top-drive speed"
+        )
         axes[1].legend(fontsize=8)
     axes[-1].set_xlabel("time (s)")
     if title:

@@ -69,8 +69,13 @@ class Result:
             data[name] = xr.Variable(dims, arr, {"units": UNITS.get(name, "")})
         for name, arr in (states or {}).items():
             data[name] = xr.Variable(("time", "mode"), np.asarray(arr), {"units": "modal"})
-        ds = xr.Dataset(data, coords={"time": ("time", np.asarray(time), {"units": "s"}),
-                                      "node_x": ("node_x", np.asarray(node_x), {"units": "m"})})
+        ds = xr.Dataset(
+            data,
+            coords={
+                "time": ("time", np.asarray(time), {"units": "s"}),
+                "node_x": ("node_x", np.asarray(node_x), {"units": "m"}),
+            },
+        )
         return cls(ds, json.loads(json.dumps(attrs)))
 
     # -- access ------------------------------------------------------------------------------

@@ -138,8 +138,12 @@ def compiled(fun: ca.Function, compiler: str | None = "auto") -> CompiledFunctio
     src.write_text(code)
     tmp_lib = folder / f".{fun.name()}.{os.getpid()}.so"
     try:
-        subprocess.run([cc, *CFLAGS, str(src), "-o", str(tmp_lib), "-lm"], check=True,
-                       capture_output=True, text=True)
+        subprocess.run(
+            [cc, *CFLAGS, str(src), "-o", str(tmp_lib), "-lm"],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
     except (subprocess.CalledProcessError, OSError) as err:
         msg = getattr(err, "stderr", "") or str(err)
         log.warning("compiling %s failed, using the CasADi virtual machine: %s", fun.name(), msg)

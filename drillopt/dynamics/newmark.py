@@ -215,8 +215,11 @@ def _block_inverse(A: ca.MX) -> ca.MX:
     inv = ca.MX(n, n)
     for c in range(n_comp):
         idx = np.flatnonzero(labels == c)
-        E = ca.DM(sp.coo_matrix((np.ones(idx.size), (np.arange(idx.size), idx)),
-                                shape=(idx.size, n)).toarray())
+        E = ca.DM(
+            sp.coo_matrix(
+                (np.ones(idx.size), (np.arange(idx.size), idx)), shape=(idx.size, n)
+            ).toarray()
+        )
         E = ca.sparsify(E)
         block = ca.solve(A[idx.tolist(), idx.tolist()], ca.DM.eye(idx.size), "qr")
         inv = inv + ca.mtimes(E.T, ca.mtimes(block, E))
@@ -252,8 +255,13 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
 
     # -- generalized forces (SX), for reports and tests ---------------------------------------
     qs, vs, ts, ps = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("t"), ca.SX.sym("p", 4)
-    forces = ca.Function("forces", [qs, vs, ts, ps], [_generalized_forces(rs, qs, vs, ts, ps)],
-                         ["q", "v", "t", "p"], ["f"])
+    forces = ca.Function(
+        "forces",
+        [qs, vs, ts, ps],
+        [_generalized_forces(rs, qs, vs, ts, ps)],
+        ["q", "v", "t", "p"],
+        ["f"],
+    )
 
     # -- one correction iteration (SX) --------------------------------------------------------
     a_k, f_k = ca.SX.sym("a", n), ca.SX.sym("f", n)
@@ -299,8 +307,11 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     qt = q + h * v + h * h * (0.5 - BETA) * a
     vt = v + h * (1 - GAMMA) * a
     r_c = (pm[2] * tm - ca.dot(b, qt)) / (BETA * h * h)
-    g = cs["f_const"] + _unbalance_force(rs, tm, pm[2]) - ca.mtimes(cs["C"], vt) - ca.mtimes(
-        cs["K"], qt
+    g = (
+        cs["f_const"]
+        + _unbalance_force(rs, tm, pm[2])
+        - ca.mtimes(cs["C"], vt)
+        - ca.mtimes(cs["K"], qt)
     )
     al = ca.mtimes(cs["P"], g) + cs["pc"] * r_c
     ll = ca.mtimes(cs["Pl"], g) + cs["sc"] * r_c

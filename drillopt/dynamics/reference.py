@@ -65,8 +65,15 @@ class NumpyReference:
         if not rs.options.contact:
             return np.zeros(rs.n)
         Pv, Pw, Px = rs.rows["v"], rs.rows["w"], rs.rows["torsion"]
-        f_y, f_z, t_x, _ = contact(Pv @ q, Pw @ q, Px @ v, rs.clearance, rs.contact_stiffness,
-                                   rs.contact_friction, rs.outer_radius)
+        f_y, f_z, t_x, _ = contact(
+            Pv @ q,
+            Pw @ q,
+            Px @ v,
+            rs.clearance,
+            rs.contact_stiffness,
+            rs.contact_friction,
+            rs.outer_radius,
+        )
         return Pv.T @ f_y + Pw.T @ f_z + Px.T @ t_x
 
     def unbalance_force(self, t: float) -> np.ndarray:
@@ -95,14 +102,15 @@ class NumpyReference:
             v0[rs.rigid_torsional] += omega / rows["top_torsion"][rs.rigid_torsional]
         wob0 = f_c if opts.start == "seed" else f_c - dw
         if rs.rigid_axial >= 0 and opts.bit_rock:
-            v0[rs.rigid_axial] += steady_rop(wob0, omega, a1, a2, a3, e) / rows["bit_axial"][
-                rs.rigid_axial
-            ]
+            v0[rs.rigid_axial] += (
+                steady_rop(wob0, omega, a1, a2, a3, e) / rows["bit_axial"][rs.rigid_axial]
+            )
         if opts.start == "steady":
             keep = [i for i in range(n) if i != rs.rigid_axial]
             rhs = self.forces(np.zeros(n), v0, 0.0) - self.C @ v0
             b = self.b[keep]
-            A = np.block([[self.K[np.ix_(keep, keep)], -b[:, None]], [b[None, :], np.zeros((1, 1))]])
+            Kk = self.K[np.ix_(keep, keep)]
+            A = np.block([[Kk, -b[:, None]], [b[None, :], np.zeros((1, 1))]])
             sol = np.linalg.solve(A, np.concatenate([rhs[keep], [0.0]]))
             q0[keep] = sol[:-1]
             if rs.first_torsional >= 0 and opts.steady_perturbation:

@@ -146,8 +146,9 @@ class Simulator:
             if progress is not None:
                 progress(done * h, n_steps * h)
         wall = time.perf_counter() - t0
-        result = self._result(X[: done + 1], lam[: done + 1], its[: done + 1], conv[: done + 1],
-                              p, wall, keep_states)
+        result = self._result(
+            X[: done + 1], lam[: done + 1], its[: done + 1], conv[: done + 1], p, wall, keep_states
+        )
         if error is not None:
             raise SimulationError(error, result)
         return result
@@ -194,8 +195,15 @@ class Simulator:
         v_nodes = Q @ rs.rows["v"].T
         w_nodes = Q @ rs.rows["w"].T
         spin = V @ rs.rows["torsion"].T
-        _, _, _, f_n = contact(v_nodes, w_nodes, spin, rs.clearance, rs.contact_stiffness,
-                               rs.contact_friction, rs.outer_radius)
+        _, _, _, f_n = contact(
+            v_nodes,
+            w_nodes,
+            spin,
+            rs.clearance,
+            rs.contact_stiffness,
+            rs.contact_friction,
+            rs.outer_radius,
+        )
         if not rs.options.contact:
             f_n = np.zeros_like(f_n)
         hook = rs.hook_load_max - p[0] + p[3]

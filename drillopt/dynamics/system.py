@@ -18,6 +18,7 @@ with z = (f_c, U_in, Omega) the setpoints and W_0 - w_0 the hook-load deviation.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,11 +60,13 @@ class DynamicsOptions:
         perturbation ``steady_perturbation`` (fraction of Omega) in the first torsional mode.
     steady_perturbation : float
         See ``start``.
-    initial_deflection : float
-        Amplitude (m) of an initial deflection in the first lateral mode of each plane (0: off).
-    eccentricity : float
+    initial_deflection : float or None
+        Amplitude (m) of an initial deflection in the first lateral mode of each plane (0: off);
+        None takes the case's ``excitation.initial_deflection``.
+    eccentricity : float or None
         Mass eccentricity (m) of the collars (last section): a rotating unbalance force
-        rho A l e Omega^2 at its nodes (0: off, as in the seed).
+        rho A l e Omega^2 at its nodes (0: off, as in the seed); None takes the case's
+        ``excitation.eccentricity``.
     """
 
     dt: float = 2e-3
@@ -76,8 +79,8 @@ class DynamicsOptions:
     damping: bool = True
     start: str = "seed"
     steady_perturbation: float = 0.01
-    initial_deflection: float = 0.0
-    eccentricity: float = 0.0
+    initial_deflection: float | None = None
+    eccentricity: float | None = None
 
     def __post_init__(self) -> None:
         problems = []
@@ -95,11 +98,10 @@ class DynamicsOptions:
             problems.append(f"tol: got {self.tol!r}, expected > 0")
         if not (isinstance(self.max_iter, int) and self.max_iter >= 1):
             problems.append(f"max_iter: got {self.max_iter!r}, expected an integer >= 1")
-        if self.initial_deflection < 0 or self.eccentricity < 0:
-            problems.append(
-                f"initial_deflection, eccentricity: got {self.initial_deflection!r}, "
-                f"{self.eccentricity!r}, expected values >= 0 m"
-            )
+        for name in ("initial_deflection", "eccentricity"):
+            val = getattr(self, name)
+            if val is not None and not (val >= 0):
+                problems.append(f"{name}: got {val!r}, expected a length >= 0 m or None")
         if problems:
             raise ValueError("; ".join(problems))
 
@@ -126,8 +128,9 @@ class ReducedSystem:
         R_ch - R_o and R_o at every node (m); a node at a joint takes the larger pipe.
     unbalance : numpy.ndarray
         rho A l e per node (kg m): the unbalance force is unbalance * Omega^2.
-    hook_load_mean : float
-        w_0 = w_2 - f_c of the reference setpoint (N), MODEL.md section 8.
+    hook_load_max : float
+        w_2, the case's upper end of the hook-load support (N); the mean hook load of a
+        setpoint is w_0 = w_2 - f_c (MODEL.md section 8).
     rows : dict
         "bit_axial", "bit_torsion", "top_axial", "top_torsion" (n,), "v", "w", "torsion"
         (n_nodes, n): rows of phi.
@@ -155,13 +158,28 @@ class ReducedSystem:
     def default_parameters(self, case: Case) -> np.ndarray:
         """p = (f_c, U_in, Omega, W_0 - w_0) of the case's operating point (deviation 0)."""
         return np.array(
-            [case.operating_point.bit_force, case.fluid.inlet_velocity,
-             case.operating_point.rotary_speed, 0.0]
+            [
+                case.operating_point.bit_force,
+                case.fluid.inlet_velocity,
+                case.operating_point.rotary_speed,
+                0.0,
+            ]
         )
 
 
 def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) -> ReducedSystem:
-    """Collect the data of :class:`ReducedSystem` from a case and its reduced model."""
+    """Collect the data of :class:`ReducedSystem` from a case and its reduced model.
+
+    Options left at None (the lateral excitation) take the case's values.
+    """
+    exc = case.excitation
+    options = dataclasses.replace(
+        options,
+        initial_deflection=exc.initial_deflection
+        if options.initial_deflection is None
+        else options.initial_deflection,
+        eccentricity=exc.eccentricity if options.eccentricity is None else options.eccentricity,
+    )
     br = case.bit_rock
     phi = reduced.phi
     n_nodes = reduced.node_x.size
@@ -192,10 +210,9 @@ def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) 
         "torsion": phi[DOF.TX :: 6].copy(),
     }
     types, dirs = reduced.types, reduced.directions
-    rigid_ax = next((i for i, (t, d) in enumerate(zip(types, dirs)) if t == "rigid" and d == "axial"), -1)
-    rigid_t = next(
-        (i for i, (t, d) in enumerate(zip(types, dirs)) if t == "rigid" and d == "torsional"), -1
-    )
+    pairs = list(zip(types, dirs, strict=True))
+    rigid_ax = next((i for i, td in enumerate(pairs) if td == ("rigid", "axial")), -1)
+    rigid_t = next((i for i, td in enumerate(pairs) if td == ("rigid", "torsional")), -1)
     first_t = next((i for i, t in enumerate(types) if t == "torsional"), -1)
     lat = [i for i, t in enumerate(types) if t == "lateral"]
     first_lat: list[int] = []
