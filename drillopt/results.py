@@ -149,8 +149,9 @@ def stick_slip_metrics(
     -------
     dict
         ``stick_slip_severity`` (max - min bit speed) / (2 Omega) (OPTIMIZATION.md),
-        ``stick_time_fraction``, ``mean_rop_m_per_s``, ``mean_rop_m_per_h``, ``mean_wob_n``
-        (mean of -f_bit), ``max_wob_n``, ``min_bit_speed_rad_per_s``, ``max_bit_speed_rad_per_s``,
+        ``stick_time_fraction``, ``mean_rop_m_per_s`` (time means with trapezoid weights),
+        ``mean_rop_m_per_h``, ``mean_wob_n`` (mean of -f_bit), ``max_wob_n``,
+        ``min_bit_speed_rad_per_s``, ``max_bit_speed_rad_per_s``,
         ``negative_rop_fraction`` and ``first_negative_rop_s`` (MODEL.md section 6: the law's
         domain; NaN when ROP stays >= 0), ``max_top_drive_torque_n_m``, ``max_iterations``,
         ``mean_iterations``, ``max_lateral_displacement_m``, ``max_contact_force_n``,
@@ -168,16 +169,31 @@ def stick_slip_metrics(
     rop = result["rop"][sel]
     stick = 0.1 * omega if stick_speed is None else stick_speed
     neg = rop < 0
+    ts = t[sel]
+    # trapezoid weights: time averages converge at the integrator's order (a plain sample mean
+    # of both window ends is only first order in dt)
+    wts = np.zeros(ts.size)
+    if ts.size > 1:
+        dts = np.diff(ts)
+        wts[:-1] += dts / 2
+        wts[1:] += dts / 2
+        wts /= wts.sum()
+    else:
+        wts[:] = 1.0
+
+    def tmean(x: np.ndarray) -> float:
+        return float(np.dot(wts, x))
+
     return {
         "stick_slip_severity": float((w.max() - w.min()) / (2 * omega)) if omega else np.nan,
-        "stick_time_fraction": float(np.mean(w < stick)),
-        "mean_rop_m_per_s": float(rop.mean()),
-        "mean_rop_m_per_h": float(rop.mean() * 3600),
-        "mean_wob_n": float(-result["force_on_bit"][sel].mean()),
+        "stick_time_fraction": tmean(w < stick),
+        "mean_rop_m_per_s": tmean(rop),
+        "mean_rop_m_per_h": tmean(rop) * 3600,
+        "mean_wob_n": -tmean(result["force_on_bit"][sel]),
         "max_wob_n": float(-result["force_on_bit"][sel].min()),
         "min_bit_speed_rad_per_s": float(w.min()),
         "max_bit_speed_rad_per_s": float(w.max()),
-        "negative_rop_fraction": float(neg.mean()),
+        "negative_rop_fraction": tmean(neg),
         "first_negative_rop_s": float(t[sel][neg][0]) if neg.any() else float("nan"),
         "max_top_drive_torque_n_m": float(np.nanmax(np.abs(result["top_drive_torque"][sel]))),
         "max_iterations": int(result["iterations"][sel].max()),

@@ -80,6 +80,12 @@ class Simulator:
             raise ValueError(f"bit_force: got {p[0]!r} N, expected >= 0")
         if p[1] < 0:
             raise ValueError(f"inlet_velocity: got {p[1]!r} m/s, expected >= 0")
+        w2 = self.system.hook_load_max
+        if p[0] - p[3] > w2:
+            raise ValueError(
+                f"bit_force: got {p[0]:g} N with hook_load_deviation {p[3]:g} N, expected a "
+                f"hook load w_2 - f_c + deviation >= 0 (w_2 = {w2:g} N)"
+            )
         return p
 
     def run(
@@ -111,7 +117,7 @@ class Simulator:
         n = self.system.n
         t0 = time.perf_counter()
         out = self.setup.function(p)
-        consts, x = out[:-1], np.array(out[-1]).ravel()
+        x = np.array(out[-1].nonzeros(), float)
         n_steps = opts.n_steps
         h = opts.dt
         X = np.empty((n_steps + 1, 3 * n))
@@ -119,16 +125,32 @@ class Simulator:
         lam = np.full(n_steps + 1, np.nan)
         its = np.zeros(n_steps + 1, int)
         conv = np.ones(n_steps + 1, bool)
+        # zero-copy calls: CasADi reads the inputs from and writes the outputs into these arrays
+        # (a (chunk, 3n) C-ordered array has the memory layout of a 3n x chunk CasADi matrix)
+        t_start = np.zeros(1)
+        args = [x, t_start, p, *(np.array(c.nonzeros(), float) for c in out[:-1])]
+        res = [
+            np.empty((self.chunk, 3 * n)),
+            np.empty(self.chunk),
+            np.empty(self.chunk),
+            np.empty(self.chunk),
+        ]
+        buf, trigger = self.rollout.function.buffer()
+        for i, a in enumerate(args):
+            buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(res):
+            buf.set_res(i, memoryview(r))
         done = 0
         error = None
         while done < n_steps:
-            Xc, lc, ic, cc = self.rollout.function(x, done * h, p, *consts)
-            Xc = np.array(Xc).T
-            m = min(self.chunk, n_steps - done)
+            t_start[0] = done * h
+            trigger()
+            Xc = res[0]
+            m = min(self.chunk, n_steps - done)  # the last chunk's extra steps are dropped
             X[done + 1 : done + 1 + m] = Xc[:m]
-            lam[done + 1 : done + 1 + m] = np.array(lc).ravel()[:m]
-            its[done + 1 : done + 1 + m] = np.array(ic).ravel()[:m]
-            conv[done + 1 : done + 1 + m] = np.array(cc).ravel()[:m] > 0.5
+            lam[done + 1 : done + 1 + m] = res[1][:m]
+            its[done + 1 : done + 1 + m] = res[2][:m]
+            conv[done + 1 : done + 1 + m] = res[3][:m] > 0.5
             bad = ~np.isfinite(Xc[:m]).all(axis=1) | (np.abs(Xc[:m]).max(axis=1) > DIVERGENCE_LIMIT)
             unconverged = ~conv[done + 1 : done + 1 + m]
             if bad.any() or (unconverged.any() and self.stop_on_nonconvergence):
@@ -142,7 +164,7 @@ class Simulator:
                 done = done + k
                 break
             done += m
-            x = Xc[m - 1]
+            x[:] = Xc[m - 1]
             if progress is not None:
                 progress(done * h, n_steps * h)
         wall = time.perf_counter() - t0
@@ -175,7 +197,7 @@ class Simulator:
         kind = ("displacement", "velocity", "acceleration")[part // n]
         return (
             f"simulation diverged at t = {t:.6g} s (step {step}): modal {kind} of mode "
-            f"{part % n} ({self.system.reduced.types[part % n]}) is {x[part]!r}; "
+            f"{part % n} ({self.system.reduced.types[part % n]}) is {float(x[part]):.6g}; "
             f"quantities out of range: {', '.join(bad) or 'none yet'}; "
             f"dt = {self.system.options.dt} s, method {self.system.options.method}, "
             f"setpoint p = {p.tolist()}"
@@ -250,7 +272,8 @@ def simulator(
     model = build_model(case) if model is None else model
     rs = reduced_system(case, model.reduced, options)
     sym = build_functions(rs)
-    chunk = max(1, min(chunk, options.n_steps))
+    # one chunk length whatever t_end, so that runs of any length share one compiled rollout
+    chunk = max(1, int(chunk))
     roll = sym.rollout(chunk)
     build = time.perf_counter() - t0
     setup = compiled(sym.setup, compiler)

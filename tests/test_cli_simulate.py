@@ -1,0 +1,206 @@
+"""The command line: ``drillopt simulate`` (short runs, in-process)."""
+
+import io
+import json
+import math
+
+import numpy as np
+import pytest
+
+from drillopt.caseio import load_case
+from drillopt.cli import _Progress, main
+from drillopt.results import Result
+
+SHORT = ["--t-end", "1", "--quiet"]
+VM = [*SHORT, "--no-compile"]
+#: keys of the JSON report that depend on the physics only (not on timings or file names)
+PHYSICS = (
+    "mean_rop_m_per_s",
+    "stick_slip_severity",
+    "stick_time_fraction",
+    "mean_wob_n",
+    "max_wob_n",
+    "min_bit_speed_rad_per_s",
+    "max_bit_speed_rad_per_s",
+    "max_top_drive_torque_n_m",
+    "max_iterations",
+    "bit_force_n",
+    "rotary_speed_rad_per_s",
+    "inlet_velocity_m_per_s",
+    "hook_load_n",
+    "steps",
+)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _cache_dir(tmp_path_factory):
+    """A fresh code-generation cache for this module (compiled once, reused by its tests)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("DRILLOPT_CACHE_DIR", str(tmp_path_factory.mktemp("codegen")))
+        yield
+
+
+def _json(capsys, argv):
+    code = main(["simulate", *argv, "--json"])
+    cap = capsys.readouterr()
+    assert code == 0, cap.err
+    return json.loads(cap.out)  # stdout holds the JSON object and nothing else
+
+
+def test_json_keys_and_values(capsys):
+    out = _json(capsys, SHORT)
+    case = load_case("ritto2009")
+    for key in (
+        "mean_rop_m_per_s",
+        "stick_slip_severity",
+        "stick_time_fraction",
+        "mean_wob_n",
+        "wall_time_s",
+        "steps",
+        "max_iterations",
+        "wob_kn",
+        "rpm",
+        "flow_gpm",
+        "rop_m_per_h",
+        "backend",
+        "compile_time_s",
+        "negative_rop_fraction",
+        "max_top_drive_torque_n_m",
+    ):
+        assert key in out, key
+    assert out["backend"] in ("compiled", "vm")
+    assert out["steps"] == round(1.0 / out["dt_s"])
+    assert out["t_end_s"] == pytest.approx(1.0)
+    assert 0 < out["mean_rop_m_per_s"] < 0.01
+    assert out["rop_m_per_h"] == pytest.approx(out["mean_rop_m_per_s"] * 3600)
+    assert 0 <= out["stick_slip_severity"] <= 2
+    assert 0 <= out["stick_time_fraction"] <= 1
+    assert out["mean_wob_n"] == pytest.approx(case.operating_point.bit_force, rel=0.05)
+    assert out["wob_kn"] == pytest.approx(case.operating_point.bit_force / 1e3)
+    assert out["rpm"] == pytest.approx(case.operating_point.rotary_speed * 30 / math.pi)
+    q = case.fluid.inlet_velocity * case.sections[0].inner_area
+    assert out["flow_gpm"] == pytest.approx(q / 6.30901964e-5, rel=1e-6)
+    assert out["hook_load_n"] == pytest.approx(
+        case.hook_load.maximum - case.operating_point.bit_force
+    )
+    assert 1 <= out["max_iterations"] <= 30 and out["unconverged_steps"] == 0
+    assert out["wall_time_s"] > 0 and out["compile_time_s"] >= 0
+    assert out["first_negative_rop_s"] is None  # NaN is written as null: strict JSON
+
+
+def test_text_summary_units(capsys):
+    assert main(["simulate", *VM]) == 0
+    text = capsys.readouterr().out
+    for word in ("m/h", "rpm", "kN", "klbf", "stick-slip severity", "backend vm"):
+        assert word in text, word
+
+
+def test_plot_and_out(tmp_path, capsys):
+    png, nc = tmp_path / "run.png", tmp_path / "run.nc"
+    out = _json(capsys, [*VM, "--plot", str(png), "--out", str(nc)])
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    res = Result.load(nc)
+    assert res.steps == out["steps"]
+    assert res.attrs["bit_force_n"] == out["bit_force_n"]
+    m = res.metrics()
+    for key in ("mean_rop_m_per_s", "stick_slip_severity", "mean_wob_n"):
+        assert m[key] == out[key]  # the file reloads bit for bit
+
+
+def test_wob_and_hook_load_are_the_same_setpoint(capsys):
+    w2 = load_case("ritto2009").hook_load.maximum
+    a = _json(capsys, [*VM, "--wob", "80 kN"])
+    b = _json(capsys, [*VM, "--hook-load", f"{(w2 - 80e3) / 1e3:g} kN"])
+    assert b["bit_force_n"] == 80e3
+    assert a["hook_load_n"] == pytest.approx(w2 - 80e3)
+    for key in PHYSICS:
+        assert a[key] == b[key], key
+
+
+def test_driller_units(capsys):
+    case = load_case("ritto2009")
+    area = case.sections[0].inner_area
+    out = _json(capsys, [*VM, "--wob", "20 klbf", "--flow", "400 gpm", "--rpm", "120"])
+    assert out["bit_force_n"] == pytest.approx(20e3 * 4.4482216152605, rel=1e-9)
+    assert out["wob_klbf"] == pytest.approx(20.0)
+    assert out["inlet_velocity_m_per_s"] == pytest.approx(400 * 6.30901964e-5 / area, rel=1e-9)
+    assert out["flow_gpm"] == pytest.approx(400.0)
+    assert out["rotary_speed_rad_per_s"] == pytest.approx(4 * math.pi)
+    same = _json(
+        capsys,
+        [
+            *VM,
+            "--wob",
+            "88.96443 kN",
+            "--flow",
+            f"{400 * 6.30901964e-5 / area} m/s",
+            "--rpm",
+            "2 rev/s",
+            "--t-end",
+            "1000 ms",
+        ],
+    )
+    assert same["rotary_speed_rad_per_s"] == pytest.approx(4 * math.pi)
+    assert same["inlet_velocity_m_per_s"] == pytest.approx(out["inlet_velocity_m_per_s"])
+    assert same["steps"] == out["steps"]
+
+
+def test_wob_and_hook_load_are_exclusive(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["simulate", "--wob", "100 kN", "--hook-load", "978 kN"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "--hook-load" in err and "--wob" in err and "not allowed" in err
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "hint"),
+    [
+        ("--wob", "100 kNN", "unknown unit"),
+        ("--wob", "100", "unit is required"),
+        ("--wob", "100 kN*m", "force"),
+        ("--wob", "-5 kN", ">= 0"),
+        ("--hook-load", "978 m", "force"),
+        ("--hook-load", "2000 kN", "w_2"),
+        ("--rpm", "100 Hz", "hertz"),
+        ("--rpm", "100 rmp", "did you mean"),
+        ("--flow", "500 gmp", "did you mean 'gpm'"),
+        ("--flow", "500", "unit is required"),
+        ("--flow", "1.5 m", "inlet velocity"),
+        ("--t-end", "2 m", "time"),
+        ("--dt", "-0.001", "> 0"),
+        ("--out", "run.h5", ".nc"),
+    ],
+)
+def test_bad_value_names_option_and_value(capsys, option, value, hint):
+    assert main(["simulate", *VM, option, value]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    assert option in cap.err and repr(value) in cap.err and hint in cap.err, cap.err
+
+
+def test_divergence_saves_the_partial_result(tmp_path, capsys, monkeypatch):
+    import drillopt.dynamics.simulate as sim
+
+    monkeypatch.setattr(sim, "DIVERGENCE_LIMIT", 1e-300)  # every state "diverges" at once
+    nc = tmp_path / "partial.nc"
+    assert main(["simulate", *VM, "--json", "--out", str(nc)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    assert "diverged" in cap.err and "partial result" in cap.err and str(nc) in cap.err
+    res = Result.load(nc)
+    assert res.steps == 0 and "diverged" in res.attrs["error"]
+
+
+def test_progress_lines():
+    stream = io.StringIO()  # not a terminal: whole lines
+    prog = _Progress(stream, delay=0.0)
+    prog.interval = 0.0
+    for t in np.arange(1, 5):
+        prog(float(t), 4.0)
+    lines = stream.getvalue().splitlines()
+    assert len(lines) == 4
+    assert "4.000 / 4 s" in lines[-1] and "100.0 %" in lines[-1] and "wall" in lines[-1]
+    quiet = io.StringIO()
+    _Progress(quiet, delay=60.0)(1.0, 4.0)  # short runs print nothing
+    assert quiet.getvalue() == ""
