@@ -66,6 +66,10 @@ class Result:
             dims = ("time",) if arr.ndim == 1 else ("time", "node_x")
             if name == "converged":
                 arr = arr.astype(np.int8)
+            elif arr.dtype.kind in "iu":
+                # NetCDF-3 (the scipy engine) has no 64-bit integers: store int32 so that a
+                # saved and reloaded Result has the same dtypes
+                arr = arr.astype(np.int32)
             data[name] = xr.Variable(dims, arr, {"units": UNITS.get(name, "")})
         for name, arr in (states or {}).items():
             data[name] = xr.Variable(("time", "mode"), np.asarray(arr), {"units": "modal"})

@@ -153,6 +153,20 @@ def _unbalance_force(rs: ReducedSystem, t, omega):
     return ca.mtimes(Pv.T, amp * ca.cos(omega * t)) + ca.mtimes(Pw.T, amp * ca.sin(omega * t))
 
 
+def _perturbation_direction(rs: ReducedSystem) -> np.ndarray:
+    """Modal velocity of the "steady" start's perturbation: the first torsional mode with the
+    rigid torsional mode subtracted so that the top speed is unchanged (b^T d = 0, the imposed
+    rotation holds from t = 0), scaled to a unit bit speed."""
+    rows = rs.rows
+    d = np.zeros(rs.n)
+    d[rs.first_torsional] = 1.0
+    if rs.rigid_torsional >= 0:
+        d[rs.rigid_torsional] = (
+            -rows["top_torsion"][rs.first_torsional] / rows["top_torsion"][rs.rigid_torsional]
+        )
+    return d / float(rows["bit_torsion"] @ d)
+
+
 def _initial_state(rs: ReducedSystem, p, M, C, K):
     """x0 = (q0, v0, a0) for the start of ``rs.options`` (MODEL.md section 6)."""
     n, rows, opts = rs.n, rs.rows, rs.options
@@ -183,9 +197,7 @@ def _initial_state(rs: ReducedSystem, p, M, C, K):
         sel[keep, np.arange(len(keep))] = 1.0
         q0 = ca.mtimes(ca.DM(sel), q_keep)
         if rs.first_torsional >= 0 and opts.steady_perturbation:
-            e_t = np.zeros(n)
-            e_t[rs.first_torsional] = 1.0 / rows["bit_torsion"][rs.first_torsional]
-            v0 += ca.DM(e_t) * omega * opts.steady_perturbation
+            v0 += ca.DM(_perturbation_direction(rs)) * omega * opts.steady_perturbation
     if opts.initial_deflection > 0:
         dq = np.zeros(n)
         for i, plane in zip(rs.first_lateral, ("v", "w"), strict=False):
@@ -306,7 +318,11 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     q, v, a = x[:n], x[n : 2 * n], x[2 * n :]
     qt = q + h * v + h * h * (0.5 - BETA) * a
     vt = v + h * (1 - GAMMA) * a
-    r_c = (pm[2] * tm - ca.dot(b, qt)) / (BETA * h * h)
+    # constant Omega: the constraint is imposed on the acceleration, b^T a = 0, which keeps
+    # b^T q = Omega t and b^T v = Omega (x0 satisfies all three); imposed on the angle instead,
+    # the multiplier would carry an undamped step-to-step alternation fed by the round-off of
+    # b^T q (it grows with Omega t)
+    r_c = 0.0
     g = (
         cs["f_const"]
         + _unbalance_force(rs, tm, pm[2])

@@ -114,9 +114,13 @@ class NumpyReference:
             sol = np.linalg.solve(A, np.concatenate([rhs[keep], [0.0]]))
             q0[keep] = sol[:-1]
             if rs.first_torsional >= 0 and opts.steady_perturbation:
-                v0[rs.first_torsional] += (
-                    omega * opts.steady_perturbation / rows["bit_torsion"][rs.first_torsional]
-                )
+                # first torsional mode, top speed compensated by the rigid mode, unit bit speed
+                d = np.zeros(n)
+                d[rs.first_torsional] = 1.0
+                if rs.rigid_torsional >= 0:
+                    top = rows["top_torsion"]
+                    d[rs.rigid_torsional] = -top[rs.first_torsional] / top[rs.rigid_torsional]
+                v0 += d * (omega * opts.steady_perturbation / (rows["bit_torsion"] @ d))
         if opts.initial_deflection > 0:
             for i, plane in zip(rs.first_lateral, ("v", "w"), strict=False):
                 q0[i] += opts.initial_deflection / np.abs(rows[plane][:, i]).max()
@@ -134,7 +138,7 @@ class NumpyReference:
         q, v, a = x[:n], x[n : 2 * n], x[2 * n :]
         qt = q + h * v + h * h * (0.5 - BETA) * a
         vt = v + h * (1 - GAMMA) * a
-        r_c = (self.p[2] * t1 - self.b @ qt) / (BETA * h * h)
+        r_c = 0.0  # b^T a = 0 (constant Omega), as in the CasADi step
         g = self.f_const + self.unbalance_force(t1) - self.C @ vt - self.K @ qt
         a_lin = self.P @ g + self.pc * r_c
         l_lin = self.Pl @ g + self.sc * r_c

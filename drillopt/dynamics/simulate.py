@@ -155,7 +155,9 @@ class Simulator:
             unconverged = ~conv[done + 1 : done + 1 + m]
             if bad.any() or (unconverged.any() and self.stop_on_nonconvergence):
                 k_bad = int(np.argmax(bad)) if bad.any() else m
-                k_unc = int(np.argmax(unconverged)) if unconverged.any() else m
+                # unconverged steps stop the run only when asked; otherwise they are kept
+                stop_unc = unconverged.any() and self.stop_on_nonconvergence
+                k_unc = int(np.argmax(unconverged)) if stop_unc else m
                 k = min(k_bad, k_unc)
                 if k == k_bad:
                     error = self._describe_divergence(Xc[k], done + 1 + k, p)
@@ -190,7 +192,7 @@ class Simulator:
         checks = {
             "rop (bit axial speed)": rows["bit_axial"] @ x[n : 2 * n],
             "bit speed": rows["bit_torsion"] @ x[n : 2 * n],
-            "lateral displacement": np.abs(rows["v"] @ x[:n]).max(),
+            "lateral displacement": np.hypot(rows["v"] @ x[:n], rows["w"] @ x[:n]).max(),
         }
         bad = [k for k, v in checks.items() if not np.isfinite(v) or abs(v) > 1e6]
         part = np.argmax(~np.isfinite(x) | (np.abs(x) > DIVERGENCE_LIMIT))

@@ -57,7 +57,8 @@ class DynamicsOptions:
     start : {"seed", "steady"}
         "seed": the prestressed configuration rotating rigidly at Omega with the steady ROP
         (MODEL.md section 6); "steady": the steady twisted state of the setpoint plus a bit-speed
-        perturbation ``steady_perturbation`` (fraction of Omega) in the first torsional mode.
+        perturbation ``steady_perturbation`` (fraction of Omega) in the first torsional mode
+        (combined with the rigid torsional mode so that the top speed stays Omega).
     steady_perturbation : float
         See ``start``.
     initial_deflection : float or None
@@ -98,6 +99,11 @@ class DynamicsOptions:
             problems.append(f"tol: got {self.tol!r}, expected > 0")
         if not (isinstance(self.max_iter, int) and self.max_iter >= 1):
             problems.append(f"max_iter: got {self.max_iter!r}, expected an integer >= 1")
+        if not np.isfinite(self.steady_perturbation):
+            problems.append(
+                f"steady_perturbation: got {self.steady_perturbation!r}, expected a finite "
+                "fraction of the rotary speed"
+            )
         for name in ("initial_deflection", "eccentricity"):
             val = getattr(self, name)
             if val is not None and not (val >= 0):
