@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -161,16 +162,57 @@ def stick_slip_metrics(
         ``mean_iterations``, ``max_lateral_displacement_m``, ``max_contact_force_n``,
         ``window_start_s``, ``window_end_s``.
     """
-    t = result.time
+    omega = float(result.attrs.get("rotary_speed_rad_per_s", np.nan))
+    return series_metrics(
+        result.time,
+        {name: result[name] for name in METRIC_SERIES},
+        omega,
+        window,
+        stick_speed,
+    )
+
+
+#: the series :func:`series_metrics` reads
+METRIC_SERIES = (
+    "rop",
+    "bit_speed",
+    "force_on_bit",
+    "top_drive_torque",
+    "iterations",
+    "lateral_displacement",
+    "contact_force",
+)
+
+
+def series_metrics(
+    t: np.ndarray,
+    series: Mapping[str, np.ndarray],
+    omega: float,
+    window: tuple[float, float] | None = None,
+    stick_speed: float | None = None,
+) -> dict[str, float]:
+    """:func:`stick_slip_metrics` on plain arrays.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Time samples (s).
+    series : mapping
+        The arrays of :data:`METRIC_SERIES` over ``t`` (per-node ones may be (time, node) or
+        already reduced to their maximum over the nodes).
+    omega : float
+        Top-drive speed Omega (rad/s).
+    window, stick_speed
+        As in :func:`stick_slip_metrics`.
+    """
     t_a, t_b = (t[0], t[-1]) if window is None else window
     if not (t[0] - 1e-12 <= t_a < t_b <= t[-1] + 1e-12):
         raise ValueError(
             f"window: got ({t_a!r}, {t_b!r}), expected t_a < t_b inside [{t[0]}, {t[-1]}] s"
         )
     sel = (t >= t_a - 1e-12) & (t <= t_b + 1e-12)
-    omega = float(result.attrs.get("rotary_speed_rad_per_s", np.nan))
-    w = result["bit_speed"][sel]
-    rop = result["rop"][sel]
+    w = series["bit_speed"][sel]
+    rop = series["rop"][sel]
     stick = 0.1 * omega if stick_speed is None else stick_speed
     neg = rop < 0
     ts = t[sel]
@@ -188,24 +230,24 @@ def stick_slip_metrics(
     def tmean(x: np.ndarray) -> float:
         return float(np.dot(wts, x))
 
+    f_bit = series["force_on_bit"][sel]
+    its = series["iterations"][sel]
     return {
         "stick_slip_severity": float((w.max() - w.min()) / (2 * omega)) if omega else np.nan,
         "stick_time_fraction": tmean(w < stick),
         "mean_rop_m_per_s": tmean(rop),
         "mean_rop_m_per_h": tmean(rop) * 3600,
-        "mean_wob_n": -tmean(result["force_on_bit"][sel]),
-        "max_wob_n": float(-result["force_on_bit"][sel].min()),
+        "mean_wob_n": -tmean(f_bit),
+        "max_wob_n": float(-f_bit.min()),
         "min_bit_speed_rad_per_s": float(w.min()),
         "max_bit_speed_rad_per_s": float(w.max()),
         "negative_rop_fraction": tmean(neg),
-        "first_negative_rop_s": float(t[sel][neg][0]) if neg.any() else float("nan"),
-        "max_top_drive_torque_n_m": float(np.nanmax(np.abs(result["top_drive_torque"][sel]))),
-        "max_iterations": int(result["iterations"][sel].max()),
-        "mean_iterations": float(result["iterations"][sel][t[sel] > t[0]].mean())
-        if (t[sel] > t[0]).any()
-        else 0.0,
-        "max_lateral_displacement_m": float(result["lateral_displacement"][sel].max()),
-        "max_contact_force_n": float(result["contact_force"][sel].max()),
+        "first_negative_rop_s": float(ts[neg][0]) if neg.any() else float("nan"),
+        "max_top_drive_torque_n_m": float(np.nanmax(np.abs(series["top_drive_torque"][sel]))),
+        "max_iterations": int(its.max()),
+        "mean_iterations": float(its[ts > t[0]].mean()) if (ts > t[0]).any() else 0.0,
+        "max_lateral_displacement_m": float(series["lateral_displacement"][sel].max()),
+        "max_contact_force_n": float(series["contact_force"][sel].max()),
         "window_start_s": float(t_a),
         "window_end_s": float(t_b),
     }

@@ -267,8 +267,13 @@ def simulator(
     model: Model | None = None,
     compiler: str | None = "auto",
     chunk: int = DEFAULT_CHUNK,
+    compile_rollout: bool = True,
 ) -> Simulator:
-    """Build the model (unless given), the CasADi Functions and compile the rollout."""
+    """Build the model (unless given), the CasADi Functions and compile the rollout.
+
+    ``compile_rollout=False`` leaves the rollout on the virtual machine (for callers that
+    compile their own Function of it, such as a map over scenarios).
+    """
     options = DynamicsOptions() if options is None else options
     t0 = time.perf_counter()
     model = build_model(case) if model is None else model
@@ -279,7 +284,10 @@ def simulator(
     roll = sym.rollout(chunk)
     build = time.perf_counter() - t0
     setup = compiled(sym.setup, compiler)
-    rollout = compiled(roll, compiler)
+    if compile_rollout:
+        rollout = compiled(roll, compiler)
+    else:
+        rollout = CompiledFunction(roll, "vm", reason="not compiled (compile_rollout=False)")
     return Simulator(case, model, rs, sym, setup, rollout, chunk, build)
 
 
