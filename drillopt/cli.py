@@ -489,6 +489,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
     s.set_defaults(func=_cmd_simulate)
+
+    from drillopt.cli_montecarlo import add_parser as add_montecarlo
+
+    add_montecarlo(sub)
     return p
 
 

@@ -1,0 +1,310 @@
+"""``drillopt montecarlo``: a Monte Carlo study of the random weight-on-hook from the shell."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+EPILOG = """\
+examples:
+  drillopt montecarlo --samples 200 --sigma "5 kN" --seed 1 --store mc.zarr --plot-dir figs
+  drillopt montecarlo --samples 200 --sigma "5 kN" --seed 1 --store mc.zarr --resume
+  drillopt montecarlo --samples 1000 --sigma 1kN --scheduler tcp://10.0.0.5:8786 --store big.zarr
+
+Realisation k draws its hook load with SeedSequence(seed, spawn_key=(k,)): the same seed gives
+the same numbers whatever --workers or --scheduler. Batches stream to --store as they finish;
+after Ctrl-C or a killed process, the same command with --resume computes only what is missing.
+"""
+
+
+class _Bar:
+    """Realisations done, rate and ETA on stderr (one updated line on a terminal)."""
+
+    def __init__(self, stream, start_done: int = 0) -> None:
+        self.stream = stream
+        self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.start = time.perf_counter()
+        self.start_done = start_done
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, done: int, total: int, elapsed: float) -> None:
+        now = time.perf_counter()
+        if not self.tty and now - self.last < 5.0 and done < total:
+            return
+        self.last = now
+        wall = now - self.start
+        new = done - self.start_done
+        rate = new / wall if wall > 0 else 0.0
+        eta = (total - done) / rate if rate > 0 else math.inf
+        width = 30
+        fill = int(width * done / total)
+        line = (
+            f"[{'#' * fill}{'.' * (width - fill)}] {done}/{total} realisations, "
+            f"{rate:5.2f} /s, ETA {eta:6.0f} s, {wall:6.0f} s wall"
+        )
+        self.stream.write(("\r" + line) if self.tty else line + "\n")
+        if self.tty and done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.tty and self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _sigma(text: str, w0: float) -> float:
+    """--sigma: a force ("5 kN") or a dispersion ("0.5 %", "delta=0.005") of w_0."""
+    from drillopt.cli import _force
+    from drillopt.units import UnitError
+
+    t = text.strip()
+    if t.endswith("%"):
+        try:
+            return float(t[:-1]) / 100.0 * w0
+        except ValueError as err:
+            raise UnitError(f"--sigma: got {text!r}, expected a force ('5 kN') or '0.5 %'") from err
+    if t.startswith("delta="):
+        try:
+            return float(t[6:]) * w0
+        except ValueError as err:
+            raise UnitError(f"--sigma: got {text!r}, expected 'delta=0.005'") from err
+    return _force(t, "--sigma")
+
+
+def _text_report(r: dict) -> str:
+    rpm = 60 / (2 * math.pi)
+    lines = [
+        f"Monte Carlo: {r['completed']} of {r['samples']} realisations completed "
+        f"({r['failed']} failed), seed {r['seed']}, sigma = {r['sigma_n'] / 1e3:g} kN",
+        f"setpoint: f_c = {r['bit_force_n'] / 1e3:g} kN, "
+        f"{r['rotary_speed_rad_per_s'] * rpm:g} rpm, U_i = {r['inlet_velocity_m_per_s']:g} m/s; "
+        f"{r['t_end_s']:g} s runs, dt = {r['dt_s']:g} s",
+        f"hook load: sample mean {r['hook_load_mean_n'] / 1e3:.3f} kN, "
+        f"sample std {r['hook_load_std_n'] / 1e3:.3f} kN",
+        "",
+        "dispersion std/|mean| over the window   mean      max",
+    ]
+    for name, label in (
+        ("rop", "rate of penetration"),
+        ("bit_speed", "bit speed"),
+        ("torque_on_bit", "torque-on-bit"),
+        ("force_on_bit", "force-on-bit"),
+    ):
+        if name in r:
+            d = r[name]
+            lines.append(
+                f"  {label:36s} {100 * d['mean_dispersion']:6.2f} %  "
+                f"{100 * d['max_dispersion']:6.2f} %"
+            )
+    met = r.get("metrics", {})
+    if met:
+        lines.append("")
+        lines.append("per-realisation metrics              mean     std    std. error")
+        for key, label, scale, unit in (
+            ("mean_rop_m_per_s", "mean ROP", 3600.0, "m/h"),
+            ("stick_slip_severity", "stick-slip severity", 1.0, ""),
+            ("stick_time_fraction", "stick time fraction", 1.0, ""),
+            ("mean_wob_n", "mean WOB", 1e-3, "kN"),
+            ("max_wob_n", "max WOB", 1e-3, "kN"),
+        ):
+            if key in met:
+                m = met[key]
+                lines.append(
+                    f"  {label + (f' ({unit})' if unit else ''):32s} {m['mean'] * scale:9.4f} "
+                    f"{m['std'] * scale:8.4f} {m['standard_error'] * scale:9.5f}"
+                )
+    lines.append("")
+    lines.append(
+        f"wall time {r['wall_time_s']:.1f} s (compute {r['compute_time_s']:.1f} s in batches)"
+        + (f"; store {r['store']}" if r["store"] else "")
+    )
+    return "\n".join(lines)
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> int:
+    from drillopt.cli import _force, _inlet_velocity, _load, _rotary_speed, _seconds
+    from drillopt.dynamics.system import DynamicsOptions
+    from drillopt.units import UnitError
+
+    case = _load(args.case, args.refine)
+    defaults = DynamicsOptions()
+    t_end = defaults.t_end if args.t_end is None else _seconds(args.t_end, "--t-end")
+    dt = defaults.dt if args.dt is None else _seconds(args.dt, "--dt")
+    bit_force = case.operating_point.bit_force if args.wob is None else _force(args.wob, "--wob")
+    if args.hook_load is not None:
+        hook = _force(args.hook_load, "--hook-load")
+        bit_force = case.hook_load.maximum - hook
+    rotary_speed = None if args.rpm is None else _rotary_speed(args.rpm)
+    inlet_velocity = None if args.flow is None else _inlet_velocity(args.flow, case)
+    if args.samples < 1:
+        raise UnitError(f"--samples: got {args.samples}, expected an integer >= 1")
+    w0 = case.hook_load.maximum - bit_force
+    sigma = _sigma(args.sigma, w0)
+    window = (
+        None
+        if args.window is None
+        else (
+            _seconds(args.window[0], "--window"),
+            _seconds(args.window[1], "--window"),
+        )
+    )
+    if args.resume and not args.store:
+        raise UnitError("--resume: got no --store, expected the store of the study to resume")
+    options = DynamicsOptions(dt=dt, t_end=t_end, method=args.method)
+
+    from drillopt.montecarlo import MonteCarloStudy, StudyInterrupted, run_montecarlo
+
+    study = MonteCarloStudy(
+        case,
+        sigma=sigma,
+        samples=args.samples,
+        seed=args.seed,
+        options=options,
+        bit_force=bit_force,
+        rotary_speed=rotary_speed,
+        inlet_velocity=inlet_velocity,
+        batch=args.batch,
+        save_every=args.save_every,
+        window=window,
+    )
+    executor = args.executor
+    if args.scheduler:
+        executor = "dask"
+    if not args.quiet:
+        law = study.hook_load_model()
+        print(
+            f"drillopt montecarlo: {args.samples} realisations of {t_end:g} s, W_0 ~ Beta("
+            f"{law.alpha:.4g}, {law.beta:.4g}) on ]{law.w1 / 1e3:g}, {law.w2 / 1e3:g}[ kN, "
+            f"mean {law.w0 / 1e3:g} kN, sigma {sigma / 1e3:g} kN; executor {executor}"
+            + (f" at {args.scheduler}" if args.scheduler else f", {args.workers or 'all'} workers")
+            + "; building and compiling...",
+            file=sys.stderr,
+            flush=True,
+        )
+    start_done = 0
+    if args.resume and args.store:
+        from pathlib import Path
+
+        if (Path(args.store) / "zarr.json").exists():
+            import zarr
+
+            start_done = int((zarr.open_group(args.store, mode="r")["status"][:] >= 0).sum())
+    bar = None if args.quiet else _Bar(sys.stderr, start_done)
+    try:
+        res = run_montecarlo(
+            study,
+            args.store,
+            executor=executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            compiler=None if args.no_compile else "auto",
+            progress=bar,
+        )
+    except StudyInterrupted as err:
+        if bar is not None:
+            bar.close()
+        print(f"drillopt montecarlo: {err}", file=sys.stderr)
+        return 130
+    except FileExistsError as err:
+        print(f"drillopt montecarlo: error: {err}", file=sys.stderr)
+        return 2
+    if bar is not None:
+        bar.close()
+    report = res.summary()
+    if args.plot_dir:
+        report["plots"] = [str(p) for p in res.plot(args.plot_dir)]
+    failed = res.done & ~res.ok
+    if failed.any() and not args.quiet:
+        print(
+            f"drillopt montecarlo: {int(failed.sum())} realisations failed (status in the store)",
+            file=sys.stderr,
+        )
+    if args.json:
+        print(json.dumps(_clean(report), indent=2, allow_nan=False))
+    else:
+        print(_text_report(report))
+        if args.plot_dir:
+            print(f"figures written to {args.plot_dir}")
+    return 0
+
+
+def _clean(obj):
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def add_parser(sub) -> None:
+    """Register ``montecarlo`` on the ``drillopt`` sub-parsers."""
+    from drillopt.cli import _add_case_arguments
+    from drillopt.dynamics.system import DynamicsOptions
+
+    d = DynamicsOptions()
+    s = sub.add_parser(
+        "montecarlo",
+        help="Monte Carlo study of the random weight-on-hook: envelopes, dispersions, store",
+        description="N realisations of the stochastic reduced model with a maximum-entropy "
+        "(Beta) hook load (MODEL.md sections 8-9), streamed to a Zarr store.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    _add_case_arguments(s)
+    s.add_argument("--samples", type=int, required=True, metavar="N", help="realisations")
+    s.add_argument(
+        "--sigma",
+        required=True,
+        metavar="VALUE",
+        help="standard deviation of the hook load: a force ('5 kN', '1.1 klbf') or a share "
+        "of the mean hook load ('0.5 %%', 'delta=0.005')",
+    )
+    s.add_argument("--seed", type=int, default=0, metavar="S", help="study seed (default 0)")
+    where = s.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers", type=int, metavar="K", help="local worker processes (default: one per core)"
+    )
+    where.add_argument("--scheduler", metavar="ADDR", help="Dask scheduler address tcp://HOST:PORT")
+    s.add_argument(
+        "--executor",
+        choices=("serial", "processes", "dask"),
+        default="processes",
+        help="serial, local processes (default) or Dask (a LocalCluster of --workers unless "
+        "--scheduler is given)",
+    )
+    s.add_argument("--store", metavar="PATH", help="Zarr directory the results stream to")
+    s.add_argument("--resume", action="store_true", help="continue the study in --store")
+    s.add_argument("--t-end", metavar="S", help=f"simulated time per run, s (default {d.t_end:g})")
+    s.add_argument("--dt", metavar="S", help=f"time step, s (default {d.dt:g})")
+    wob = s.add_mutually_exclusive_group()
+    wob.add_argument("--wob", metavar="VALUE", help="bit force f_c ('100 kN'); default the case's")
+    wob.add_argument("--hook-load", metavar="VALUE", help="mean hook load w_0 ('978 kN')")
+    s.add_argument("--rpm", metavar="VALUE", help="top-drive speed (rpm, or with a unit)")
+    s.add_argument("--flow", metavar="VALUE", help="flow rate ('500 gpm') or inlet velocity")
+    s.add_argument(
+        "--method", choices=("newton", "fixed-point"), default=d.method, help="correction"
+    )
+    s.add_argument("--batch", type=int, default=16, metavar="B", help="realisations per batch")
+    s.add_argument(
+        "--save-every", type=int, default=1, metavar="K", help="store every K-th step (default 1)"
+    )
+    s.add_argument(
+        "--window",
+        nargs=2,
+        metavar=("T_A", "T_B"),
+        help="window of the metrics and dispersions, s (default: the whole run)",
+    )
+    s.add_argument("--plot-dir", metavar="DIR", help="write the seed's figures (PNG) there")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--no-compile", action="store_true", help="CasADi virtual machine")
+    s.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    s.set_defaults(func=cmd_montecarlo)
