@@ -58,6 +58,19 @@ class _Bar:
             self.stream.flush()
 
 
+#: the option of each MonteCarloStudy / HookLoadBeta field named in an error message
+_OPTION_OF = {
+    "sigma": "--sigma",
+    "samples": "--samples",
+    "seed": "--seed",
+    "batch": "--batch",
+    "save_every": "--save-every",
+    "window": "--window",
+    "bit_force": "--wob/--hook-load",
+    "w0": "--wob/--hook-load",
+}
+
+
 def _sigma(text: str, w0: float) -> float:
     """--sigma: a force ("5 kN") or a dispersion ("0.5 %", "delta=0.005") of w_0."""
     from drillopt.cli import _force
@@ -160,19 +173,28 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     from drillopt.montecarlo import MonteCarloStudy, StudyInterrupted, run_montecarlo
 
-    study = MonteCarloStudy(
-        case,
-        sigma=sigma,
-        samples=args.samples,
-        seed=args.seed,
-        options=options,
-        bit_force=bit_force,
-        rotary_speed=rotary_speed,
-        inlet_velocity=inlet_velocity,
-        batch=args.batch,
-        save_every=args.save_every,
-        window=window,
-    )
+    try:
+        study = MonteCarloStudy(
+            case,
+            sigma=sigma,
+            samples=args.samples,
+            seed=args.seed,
+            options=options,
+            bit_force=bit_force,
+            rotary_speed=rotary_speed,
+            inlet_velocity=inlet_velocity,
+            batch=args.batch,
+            save_every=args.save_every,
+            window=window,
+        )
+    except ValueError as err:
+        # name the command-line option of the field the study refused
+        msg = str(err)
+        for field, option in _OPTION_OF.items():
+            if msg.startswith(f"{field}: "):
+                msg = f"{option}: " + msg[len(field) + 2 :]
+                break
+        raise UnitError(msg) from err
     executor = args.executor
     if args.scheduler:
         executor = "dask"

@@ -111,6 +111,19 @@ class MonteCarloStudy:
             raise ValueError(f"seed: got {self.seed!r}, expected an integer >= 0")
         if self.seed < 0:
             raise ValueError(f"seed: got {self.seed!r}, expected an integer >= 0")
+        if self.window is not None:
+            t_end = self.options.n_steps * self.options.dt
+            try:
+                t_a, t_b = (float(w) for w in self.window)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"window: got {self.window!r}, expected two times (t_a, t_b) in s"
+                ) from None
+            if not (0.0 <= t_a < t_b <= t_end + 1e-12):
+                raise ValueError(
+                    f"window: got ({t_a!r}, {t_b!r}), expected 0 <= t_a < t_b <= t_end = "
+                    f"{t_end:g} s"
+                )
         self.hook_load_model()  # validates sigma against the Beta law's limits
 
     @property

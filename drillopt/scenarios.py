@@ -26,9 +26,14 @@ import numpy as np
 
 from drillopt.case import Case
 from drillopt.dynamics.compile import CompiledFunction, compiled
-from drillopt.dynamics.forces import bit_rock, contact
 from drillopt.dynamics.newmark import CONSTANTS
-from drillopt.dynamics.simulate import DEFAULT_CHUNK, DIVERGENCE_LIMIT, Simulator, simulator
+from drillopt.dynamics.simulate import (
+    DEFAULT_CHUNK,
+    DIVERGENCE_LIMIT,
+    Simulator,
+    simulator,
+    state_series,
+)
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.model import Model
 from drillopt.results import series_metrics
@@ -214,7 +219,7 @@ class ScenarioRunner:
         if dev.size == 0:
             raise ValueError("deviations: got an empty array, expected at least one scenario")
         parts = [
-            self._run_batch(dev[i : i + self.batch], bit_force, rotary_speed, inlet_velocity)
+            self._run_batch(dev[i : i + self.batch], bit_force, rotary_speed, inlet_velocity, i)
             for i in range(0, dev.size, self.batch)
         ]
         if len(parts) == 1:
@@ -232,7 +237,10 @@ class ScenarioRunner:
             messages=[m for b in parts for m in b.messages],
         )
 
-    def _run_batch(self, dev, bit_force, rotary_speed, inlet_velocity) -> ScenarioBatch:
+    def _run_batch(
+        self, dev, bit_force, rotary_speed, inlet_velocity, offset: int = 0
+    ) -> ScenarioBatch:
+        """One batch; ``offset`` is the index of its first scenario in the caller's list."""
         t_wall = time.perf_counter()
         sim, rs = self.sim, self.sim.system
         n, B, b = rs.n, self.batch, dev.size
@@ -294,7 +302,7 @@ class ScenarioRunner:
                 status[k] = STATUS["diverged" if diverged else "not converged"]
                 fail_t[k] = step * h
                 messages.append(
-                    f"scenario {k} (dW = {dev[k]:g} N) "
+                    f"scenario {offset + k} (dW = {dev[k]:g} N) "
                     + ("diverged" if diverged else f"did not converge ({opts.method})")
                     + f" at t = {step * h:.6g} s (step {step})"
                 )
@@ -344,37 +352,15 @@ class ScenarioRunner:
         rs = self.sim.system
         n = rs.n
         m = Xc.shape[1]
-        Q, V = Xc[..., :n], Xc[..., n : 2 * n]
-        rop = V @ rs.rows["bit_axial"]
-        w_bit = V @ rs.rows["bit_torsion"]
-        if rs.options.bit_rock:
-            f_bit, t_bit = bit_rock(rop, w_bit, *rs.bit_rock)
-        else:
-            f_bit, t_bit = np.zeros_like(rop), np.zeros_like(rop)
-        v_nodes = Q @ rs.rows["v"].T
-        w_nodes = Q @ rs.rows["w"].T
-        lat = np.hypot(v_nodes, w_nodes)
-        if rs.options.contact:
-            spin = V @ rs.rows["torsion"].T
-            *_, f_n = contact(
-                v_nodes,
-                w_nodes,
-                spin,
-                rs.clearance,
-                rs.contact_stiffness,
-                rs.contact_friction,
-                rs.outer_radius,
-            )
-        else:
-            f_n = np.zeros_like(lat)
+        out = state_series(rs, Xc[..., :n], Xc[..., n : 2 * n])
         vals = {
-            "rop": rop,
-            "bit_speed": w_bit,
-            "torque_on_bit": t_bit,
-            "force_on_bit": f_bit,
+            "rop": out["rop"],
+            "bit_speed": out["bit_speed"],
+            "torque_on_bit": out["t_bit"],
+            "force_on_bit": out["f_bit"],
             "top_drive_torque": lamc,
-            "max_lateral_displacement": lat.max(axis=2),
-            "max_contact_force": f_n.max(axis=2),
+            "max_lateral_displacement": np.hypot(out["v_nodes"], out["w_nodes"]).max(axis=-1),
+            "max_contact_force": out["f_n"].max(axis=-1),
         }
         for k, v in vals.items():
             if valid is not None:

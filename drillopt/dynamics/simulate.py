@@ -210,26 +210,9 @@ class Simulator:
         n = rs.n
         t = np.arange(X.shape[0]) * rs.options.dt
         Q, V = X[:, :n], X[:, n : 2 * n]
-        rop = V @ rs.rows["bit_axial"]
-        w_bit = V @ rs.rows["bit_torsion"]
-        if rs.options.bit_rock:
-            f_bit, t_bit = bit_rock(rop, w_bit, *rs.bit_rock)
-        else:
-            f_bit, t_bit = np.zeros_like(rop), np.zeros_like(rop)
-        v_nodes = Q @ rs.rows["v"].T
-        w_nodes = Q @ rs.rows["w"].T
-        spin = V @ rs.rows["torsion"].T
-        _, _, _, f_n = contact(
-            v_nodes,
-            w_nodes,
-            spin,
-            rs.clearance,
-            rs.contact_stiffness,
-            rs.contact_friction,
-            rs.outer_radius,
-        )
-        if not rs.options.contact:
-            f_n = np.zeros_like(f_n)
+        out = state_series(rs, Q, V)
+        rop, w_bit, f_bit, t_bit = out["rop"], out["bit_speed"], out["f_bit"], out["t_bit"]
+        v_nodes, w_nodes, f_n = out["v_nodes"], out["w_nodes"], out["f_n"]
         hook = rs.hook_load_max - p[0] + p[3]
         states = {"q": Q, "v": V} if keep_states else None
         return Result.from_arrays(
@@ -259,6 +242,64 @@ class Simulator:
             },
             states=states,
         )
+
+
+def project(X: np.ndarray, R: np.ndarray, block: int = 4096) -> np.ndarray:
+    """X @ R.T over the last axis, each output row computed from its own input row alone.
+
+    ``X @ R.T`` through BLAS sums a row's products in an order that depends on where the row
+    sits in the matrix (blocked kernels, remainder rows), so the same state gives results one ulp
+    apart in a whole run and in a chunk of it. Here every output entry is the sum of the same
+    products in the same order whatever the shape: a run, a chunk of a run and a batch of runs
+    give the same bits for the same state. Only the columns of R with a non-zero are used.
+    """
+    R = np.atleast_2d(R)
+    cols = np.flatnonzero(np.any(R != 0, axis=0))
+    lead = X.shape[:-1]
+    Xf = X.reshape(-1, X.shape[-1])
+    out = np.zeros((Xf.shape[0], R.shape[0]))
+    if cols.size:
+        Rc = R[:, cols]
+        for i in range(0, Xf.shape[0], block):
+            xc = np.ascontiguousarray(Xf[i : i + block][:, cols])
+            out[i : i + block] = (xc[:, None, :] * Rc[None, :, :]).sum(axis=-1)
+    return out.reshape(*lead, R.shape[0])
+
+
+def state_series(rs: ReducedSystem, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
+    """Bit and node quantities of modal states (..., n): ROP, bit speed, bit force and torque
+    (the bit-rock law, MODEL.md section 6), lateral displacements v, w, spin and normal contact
+    force at every node (..., nodes). Row by row deterministic (:func:`project`)."""
+    rop = project(V, rs.rows["bit_axial"])[..., 0]
+    w_bit = project(V, rs.rows["bit_torsion"])[..., 0]
+    if rs.options.bit_rock:
+        f_bit, t_bit = bit_rock(rop, w_bit, *rs.bit_rock)
+    else:
+        f_bit, t_bit = np.zeros_like(rop), np.zeros_like(rop)
+    v_nodes = project(Q, rs.rows["v"])
+    w_nodes = project(Q, rs.rows["w"])
+    if rs.options.contact:
+        spin = project(V, rs.rows["torsion"])
+        *_, f_n = contact(
+            v_nodes,
+            w_nodes,
+            spin,
+            rs.clearance,
+            rs.contact_stiffness,
+            rs.contact_friction,
+            rs.outer_radius,
+        )
+    else:
+        f_n = np.zeros_like(v_nodes)
+    return {
+        "rop": rop,
+        "bit_speed": w_bit,
+        "f_bit": f_bit,
+        "t_bit": t_bit,
+        "v_nodes": v_nodes,
+        "w_nodes": w_nodes,
+        "f_n": f_n,
+    }
 
 
 def simulator(
@@ -337,4 +378,12 @@ def simulate(
     return res
 
 
-__all__ = ["CONSTANTS", "SimulationError", "Simulator", "simulate", "simulator"]
+__all__ = [
+    "CONSTANTS",
+    "SimulationError",
+    "Simulator",
+    "project",
+    "simulate",
+    "simulator",
+    "state_series",
+]
