@@ -70,11 +70,18 @@ def _run(study: MonteCarloStudy, workers: int, root: str, tag: str) -> dict:
     res = run_montecarlo(study, store, executor="processes", workers=workers)
     wall = time.perf_counter() - t0
     peak = _peak_mb()
+    _reset_peak()
+    t1 = time.perf_counter()
+    summary = res.summary()
+    stats_wall = time.perf_counter() - t1
+    stats_peak = _peak_mb()
     du = sum(f.stat().st_size for f in __import__("pathlib").Path(store).rglob("*") if f.is_file())
     return {
         "wall": wall,
         "rate": study.samples / wall,
-        "compute": res.summary()["compute_time_s"],
+        "compute": summary["compute_time_s"],
+        "stats_wall": stats_wall,
+        "stats_peak_mb": stats_peak,
         "ok": int(res.ok.sum()),
         "store_mb": du / 2**20,
         "peak_mb": peak,
@@ -145,7 +152,9 @@ def main() -> None:
                 "peak memory",
                 f"{r2['peak_mb']:.0f} MB",
                 f"this process during the 2-worker run; largest worker {rss_children:.0f} MB "
-                f"(after the 1-worker run {rss_1:.0f} MB); store {r2['store_mb']:.0f} MB",
+                f"(after the 1-worker run {rss_1:.0f} MB); store {r2['store_mb']:.0f} MB; "
+                f"statistics of the store (summary) {r2['stats_wall']:.1f} s, peak "
+                f"{r2['stats_peak_mb']:.0f} MB",
             )
         )
         if args.big:
@@ -167,7 +176,9 @@ def main() -> None:
                     "peak memory, big run",
                     f"{rb['peak_mb']:.0f} MB",
                     f"this process during the big run; largest worker so far {rss_big:.0f} MB; "
-                    f"store {rb['store_mb']:.0f} MB",
+                    f"store {rb['store_mb']:.0f} MB; statistics {rb['stats_wall']:.1f} s, peak "
+                    f"{rb['stats_peak_mb']:.0f} MB (per-instant quantiles need all N values "
+                    "of a block of instants)",
                 )
             )
     finally:

@@ -244,31 +244,31 @@ class Simulator:
         )
 
 
-def project(X: np.ndarray, R: np.ndarray, block: int = 4096) -> np.ndarray:
+def project(X: np.ndarray, R: np.ndarray) -> np.ndarray:
     """X @ R.T over the last axis, each output row computed from its own input row alone.
 
     ``X @ R.T`` through BLAS sums a row's products in an order that depends on where the row
     sits in the matrix (blocked kernels, remainder rows), so the same state gives results one ulp
-    apart in a whole run and in a chunk of it. Here every output entry is the sum of the same
-    products in the same order whatever the shape: a run, a chunk of a run and a batch of runs
-    give the same bits for the same state. Only the columns of R with a non-zero are used.
+    apart in a whole run and in a chunk of it. Here the products are accumulated column by
+    column in a fixed order, so every output entry is the same sum whatever the shape: a run, a
+    chunk of a run and a batch of runs give the same bits for the same state. Only the columns
+    of R with a non-zero are used, and columns of X that are exactly zero are skipped (their
+    products are exact zeros).
     """
     R = np.atleast_2d(R)
-    cols = np.flatnonzero(np.any(R != 0, axis=0))
     lead = X.shape[:-1]
     Xf = X.reshape(-1, X.shape[-1])
     out = np.zeros((Xf.shape[0], R.shape[0]))
-    if cols.size:
-        Rc = R[:, cols]
-        for i in range(0, Xf.shape[0], block):
-            xc = np.ascontiguousarray(Xf[i : i + block][:, cols])
-            out[i : i + block] = (xc[:, None, :] * Rc[None, :, :]).sum(axis=-1)
+    for c in np.flatnonzero(np.any(R != 0, axis=0)):
+        xc = Xf[:, c]
+        if xc.any():
+            out += xc[:, None] * R[None, :, c]
     return out.reshape(*lead, R.shape[0])
 
 
 def state_series(rs: ReducedSystem, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
     """Bit and node quantities of modal states (..., n): ROP, bit speed, bit force and torque
-    (the bit-rock law, MODEL.md section 6), lateral displacements v, w, spin and normal contact
+    (the bit-rock law, MODEL.md section 6), lateral displacements v, w and the normal contact
     force at every node (..., nodes). Row by row deterministic (:func:`project`)."""
     rop = project(V, rs.rows["bit_axial"])[..., 0]
     w_bit = project(V, rs.rows["bit_torsion"])[..., 0]
@@ -279,11 +279,11 @@ def state_series(rs: ReducedSystem, Q: np.ndarray, V: np.ndarray) -> dict[str, n
     v_nodes = project(Q, rs.rows["v"])
     w_nodes = project(Q, rs.rows["w"])
     if rs.options.contact:
-        spin = project(V, rs.rows["torsion"])
+        # the normal force does not depend on the spin (only the rubbing torque does)
         *_, f_n = contact(
             v_nodes,
             w_nodes,
-            spin,
+            0.0,
             rs.clearance,
             rs.contact_stiffness,
             rs.contact_friction,
