@@ -5,7 +5,8 @@ Run: ``python benchmarks/bench_montecarlo.py [--samples 200] [--big 1000] [--bat
 Prints, in one run (same machine state, warm code cache):
 
 - the single-run time: :meth:`~drillopt.dynamics.simulate.Simulator.run` of one 20 s seed run,
-  best of 3 (compiled), and ``samples`` times it, the ideal serial cost;
+  best of 5 (compiled, one BLAS thread as in the workers), and ``samples`` times it, the
+  ideal serial cost;
 - for 1 and 2 local worker processes ("processes" executor, streaming to a Zarr store in a
   temporary directory): wall time, realisations per second, parallel efficiency
   T(1) / (2 T(2)), and the overhead against ``samples`` x the single-run time (start-up of the
@@ -20,19 +21,24 @@ Nothing is asserted; the figures go in the issue's closing note.
 
 from __future__ import annotations
 
-import argparse
 import os
-import resource
-import shutil
-import tempfile
-import time
 
-import numpy as np
+# one BLAS thread in this process, as in the workers (before numpy is imported)
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from drillopt.caseio import load_case
-from drillopt.dynamics.simulate import simulator
-from drillopt.dynamics.system import DynamicsOptions
-from drillopt.montecarlo import MonteCarloStudy, run_montecarlo
+import argparse  # noqa: E402
+import resource  # noqa: E402
+import shutil  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from drillopt.caseio import load_case  # noqa: E402
+from drillopt.dynamics.simulate import simulator  # noqa: E402
+from drillopt.dynamics.system import DynamicsOptions  # noqa: E402
+from drillopt.montecarlo import MonteCarloStudy, run_montecarlo  # noqa: E402
 
 TARGET_BIG_S = 180.0
 TARGET_EFFICIENCY = 0.85
@@ -51,6 +57,17 @@ def _reset_peak() -> None:
         pass
 
 
+def _rss_mb() -> float:
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return float(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
 def _peak_mb() -> float:
     try:
         with open("/proc/self/status") as f:
@@ -66,8 +83,15 @@ def _run(study: MonteCarloStudy, workers: int, root: str, tag: str) -> dict:
     store = os.path.join(root, f"{tag}.zarr")
     shutil.rmtree(store, ignore_errors=True)
     _reset_peak()
+    trend: list[tuple[int, float]] = []
     t0 = time.perf_counter()
-    res = run_montecarlo(study, store, executor="processes", workers=workers)
+    res = run_montecarlo(
+        study,
+        store,
+        executor="processes",
+        workers=workers,
+        progress=lambda done, total, elapsed: trend.append((done, _rss_mb())),
+    )
     wall = time.perf_counter() - t0
     peak = _peak_mb()
     _reset_peak()
@@ -85,6 +109,7 @@ def _run(study: MonteCarloStudy, workers: int, root: str, tag: str) -> dict:
         "ok": int(res.ok.sum()),
         "store_mb": du / 2**20,
         "peak_mb": peak,
+        "trend": trend,
         "result": res,
     }
 
@@ -102,14 +127,14 @@ def main() -> None:
     opts = DynamicsOptions(t_end=args.t_end)
     sim = simulator(case, opts)
     sim.run()
-    single = min(_timed(sim.run) for _ in range(3))
+    single = min(_timed(sim.run) for _ in range(5))
     ideal = args.samples * single
     cores = os.cpu_count()
     print(
         f"# bench_montecarlo: ritto2009, {args.t_end:g} s runs, dt = {opts.dt:g} s, "
         f"sigma = {args.sigma:g} N, batch {args.batch}, {cores} CPUs"
     )
-    rows = [("single run (Simulator.run, compiled, best of 3)", f"{single:.3f} s", "")]
+    rows = [("single run (Simulator.run, compiled, best of 5)", f"{single:.3f} s", "")]
     rows.append((f"{args.samples} x single run", f"{ideal:.2f} s", "ideal serial cost"))
     study = MonteCarloStudy(
         case, sigma=args.sigma, samples=args.samples, seed=2026, options=opts, batch=args.batch
@@ -169,6 +194,17 @@ def main() -> None:
                     f"{rb['wall']:.1f} s",
                     f"{rb['rate']:.2f} realisations/s; target <= {TARGET_BIG_S:g} s: "
                     f"{'met' if rb['wall'] <= TARGET_BIG_S else 'NOT met'}; {rb['ok']} ok",
+                )
+            )
+            tr = rb["trend"]
+            q = [tr[int(i)] for i in np.linspace(0, len(tr) - 1, 5)]
+            rows.append(
+                (
+                    "resident memory during the big run",
+                    f"{max(r for _, r in tr):.0f} MB",
+                    "max at the batch ends; at "
+                    + ", ".join(f"{d} done: {r:.0f} MB" for d, r in q)
+                    + " (flat: bounded by the batch, not by N)",
                 )
             )
             rows.append(

@@ -414,8 +414,14 @@ def run_montecarlo(
         todo = todo[: max(0, int(max_batches))]
     deviations = np.asarray(group["hook_load_deviation"][:])
     f_c, u_in, omega = study.setpoint
+    # the runner depends on the model and options, not on the samples, seed or sigma
+    runner_spec = {k: v for k, v in study.spec().items() if k not in ("samples", "seed", "sigma_n")}
+    runner_spec["compiler"] = compiler
+    runner_key = hashlib.sha256(
+        json.dumps(runner_spec, sort_keys=True, allow_nan=True).encode()
+    ).hexdigest()[:32]
     rt = _Runtime(
-        study.key(),
+        runner_key,
         study.case,
         study.options,
         study.batch,
@@ -456,17 +462,10 @@ def run_montecarlo(
     return MonteCarloResult(group, path=None if store is None else str(store))
 
 
-def _warm_cache(rt: _Runtime) -> None:
-    """Compile once here, so that the workers load the cached libraries instead."""
-    if rt.compiler is not None:
-        _runner(rt)
-
-
 def _run_processes(rt: _Runtime, jobs, workers: int, finished) -> None:
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
-    _warm_cache(rt)
     ctx = multiprocessing.get_context("spawn")
     with _single_threaded_children():
         pool = ProcessPoolExecutor(
@@ -497,7 +496,6 @@ def _run_dask(rt: _Runtime, jobs, workers: int, scheduler: str | None, finished)
             "executor 'dask' needs the 'distributed' package: pip install 'drillopt[dask]'"
         ) from err
     cluster = None
-    _warm_cache(rt)
     with _single_threaded_children() as env:
         if scheduler is None:
             cluster = LocalCluster(

@@ -554,6 +554,21 @@ def test_executors_give_the_same_store(study, serial_store, tmp_path, executor):
     assert_same_store(path, serial_store)
 
 
+def test_scheduler_address_gives_the_same_store(study, serial_store, tmp_path):
+    """--scheduler tcp://HOST:PORT: a running Dask scheduler (here a LocalCluster with one
+    in-process worker thread, started apart) receives the batches and writes the serial bits."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://") or address.startswith("inproc://")
+        path = tmp_path / "scheduler.zarr"
+        res = run_montecarlo(study, path, scheduler=address)
+    assert res.complete
+    assert_same_store(path, serial_store)
+
+
 def test_batch_size_does_not_change_the_numbers(case, study, serial_store, tmp_path):
     """Batches of 3 (4 batches, the last one of a single realisation) give every realisation's
     numbers of the batches of 4: the seeds are per realisation, the batch is padded."""

@@ -11,6 +11,7 @@ The cache directory is ``$DRILLOPT_CACHE_DIR`` or ``~/.cache/drillopt/codegen``.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -134,6 +135,32 @@ def compiled(fun: ca.Function, compiler: str | None = "auto") -> CompiledFunctio
     if lib.exists():
         return CompiledFunction(ca.external(fun.name(), str(lib)), "compiled", 0.0, True, str(lib))
     folder.mkdir(parents=True, exist_ok=True)
+    # one compiler per cache entry: processes that need the same library at the same time (the
+    # workers of a Monte Carlo study) wait for the first one instead of compiling it again
+    with _entry_lock(folder):
+        if lib.exists():
+            fn = ca.external(fun.name(), str(lib))
+            return CompiledFunction(fn, "compiled", 0.0, True, str(lib))
+        return _compile(fun, code, cc, folder, lib, t0)
+
+
+@contextlib.contextmanager
+def _entry_lock(folder: Path):
+    """An exclusive lock on a cache entry (fcntl; no lock where fcntl does not exist)."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not on POSIX
+        yield
+        return
+    with open(folder / ".lock", "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _compile(fun: ca.Function, code: str, cc: str, folder: Path, lib: Path, t0: float):
     src = folder / f"{fun.name()}.c"
     src.write_text(code)
     tmp_lib = folder / f".{fun.name()}.{os.getpid()}.so"

@@ -27,7 +27,7 @@ over scenarios and differentiate through the rollout.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -68,8 +68,11 @@ class SymbolicSystem:
     def rollout(self, n_steps: int) -> ca.Function:
         """(x0, t0, p, *CONSTANTS) -> (X, lambda, iterations, converged) for n_steps.
 
-        X holds the states after each step as columns (3 n x n_steps).
+        X holds the states after each step as columns (3 n x n_steps). Built once per
+        ``n_steps`` (building a mapaccum of 1000 steps takes about half a second).
         """
+        if n_steps in self._rollouts:
+            return self._rollouts[n_steps]
         h = self._h
         x0 = ca.MX.sym("x0", 3 * self.n)
         t0 = ca.MX.sym("t0")
@@ -78,15 +81,18 @@ class SymbolicSystem:
         tgrid = t0 + h * ca.DM(np.arange(1, n_steps + 1)).T
         acc = self.step.mapaccum("acc", n_steps)
         X, lam, it, conv = acc(x0, tgrid, p, *ins)
-        return ca.Function(
+        fun = ca.Function(
             f"rollout_{n_steps}",
             [x0, t0, p, *ins],
             [X, lam, it, conv],
             ["x0", "t0", "p", *CONSTANTS],
             ["X", "top_torque", "iterations", "converged"],
         )
+        self._rollouts[n_steps] = fun
+        return fun
 
     _h: float = 0.0
+    _rollouts: dict = field(default_factory=dict, repr=False)
 
 
 def _matrices(rs: ReducedSystem, p):
