@@ -13,8 +13,8 @@ Prints, in one run (same machine state, warm code cache):
   workers, batching, post-processing of the series, writing the store), with the peak resident
   memory of this process and of the largest worker;
 - with ``--big N``: the same with 2 workers for N realisations (target: 1000 in at most
-  3 minutes) and its peak memory against the ``samples`` run's (memory bounded by the batch,
-  not by N).
+  3 minutes) and its resident memory along the run (memory bounded by the batch, not by N);
+  with ``--big-serial`` also with 1 worker, for the parallel efficiency at that size.
 
 Nothing is asserted; the figures go in the issue's closing note.
 """
@@ -35,10 +35,8 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from drillopt.caseio import load_case  # noqa: E402
-from drillopt.dynamics.simulate import simulator  # noqa: E402
-from drillopt.dynamics.system import DynamicsOptions  # noqa: E402
-from drillopt.montecarlo import MonteCarloStudy, run_montecarlo  # noqa: E402
+# drillopt is imported inside the functions: the workers (spawned) re-import this script's
+# top level, and a light one keeps their start-up what a user of the command line sees
 
 TARGET_BIG_S = 180.0
 TARGET_EFFICIENCY = 0.85
@@ -79,7 +77,9 @@ def _peak_mb() -> float:
     return _maxrss_mb(resource.RUSAGE_SELF)
 
 
-def _run(study: MonteCarloStudy, workers: int, root: str, tag: str) -> dict:
+def _run(study, workers: int, root: str, tag: str) -> dict:
+    from drillopt.montecarlo import run_montecarlo
+
     store = os.path.join(root, f"{tag}.zarr")
     shutil.rmtree(store, ignore_errors=True)
     _reset_peak()
@@ -118,10 +118,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=200)
     ap.add_argument("--big", type=int, default=0, help="also run N realisations, 2 workers")
+    ap.add_argument(
+        "--big-serial",
+        action="store_true",
+        help="also run the --big study with 1 worker (its parallel efficiency)",
+    )
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--t-end", type=float, default=20.0)
     ap.add_argument("--sigma", type=float, default=5e3)
     args = ap.parse_args()
+
+    from drillopt.caseio import load_case
+    from drillopt.dynamics.simulate import simulator
+    from drillopt.dynamics.system import DynamicsOptions
+    from drillopt.montecarlo import MonteCarloStudy
 
     case = load_case("ritto2009")
     opts = DynamicsOptions(t_end=args.t_end)
@@ -196,6 +206,18 @@ def main() -> None:
                     f"{'met' if rb['wall'] <= TARGET_BIG_S else 'NOT met'}; {rb['ok']} ok",
                 )
             )
+            if args.big_serial:
+                rb1 = _run(big, 1, root, "big1")
+                eff_big = rb1["wall"] / (2 * rb["wall"])
+                rows.append(
+                    (
+                        f"{args.big} realisations, 1 worker",
+                        f"{rb1['wall']:.1f} s",
+                        f"{rb1['rate']:.2f} realisations/s; parallel efficiency T1 / (2 T2) = "
+                        f"{eff_big:.3f} (target >= {TARGET_EFFICIENCY}: "
+                        f"{'met' if eff_big >= TARGET_EFFICIENCY else 'NOT met'})",
+                    )
+                )
             tr = rb["trend"]
             q = [tr[int(i)] for i in np.linspace(0, len(tr) - 1, 5)]
             rows.append(

@@ -42,6 +42,10 @@ import numpy as np
 from drillopt.case import Case
 from drillopt.caseio import case_to_dict, load_case
 from drillopt.dynamics.system import DynamicsOptions
+from drillopt.mcworker import Runtime as _Runtime
+from drillopt.mcworker import init_worker as _init_worker
+from drillopt.mcworker import run_batch as _run_batch
+from drillopt.mcworker import runner as _runner  # noqa: F401
 from drillopt.scenarios import METRICS, SERIES, STATUS, ScenarioBatch, ScenarioRunner
 from drillopt.uncertainty import HookLoadBeta
 
@@ -197,47 +201,6 @@ class MonteCarloStudy:
 # ------------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class _Runtime:
-    """What a worker needs to build its runner (picklable)."""
-
-    key: str
-    case: Case
-    options: DynamicsOptions
-    batch: int
-    save_every: int
-    window: tuple[float, float] | None
-    setpoint: tuple[float, float, float]
-    compiler: str | None
-
-
-_RUNNERS: dict[str, ScenarioRunner] = {}
-
-
-def _runner(rt: _Runtime) -> ScenarioRunner:
-    if rt.key not in _RUNNERS:
-        _RUNNERS.clear()
-        _RUNNERS[rt.key] = ScenarioRunner(
-            rt.case,
-            rt.options,
-            batch=rt.batch,
-            compiler=rt.compiler,
-            save_every=rt.save_every,
-            window=rt.window,
-        )
-    return _RUNNERS[rt.key]
-
-
-def _init_worker(rt: _Runtime) -> None:
-    _runner(rt)
-
-
-def _run_batch(rt: _Runtime, b: int, deviations: np.ndarray) -> tuple[int, ScenarioBatch]:
-    f_c, u_in, omega = rt.setpoint
-    out = _runner(rt).run(deviations, bit_force=f_c, rotary_speed=omega, inlet_velocity=u_in)
-    return b, out
-
-
 _SINGLE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
@@ -306,7 +269,7 @@ def _create_arrays(group, study: MonteCarloStudy) -> None:
     N, B, T = study.samples, study.batch, t.size
     tc = min(T, TIME_CHUNK)
 
-    def arr(name, shape, chunks, dtype, fill, dims, units=""):
+    def arr(name, shape, chunks, dtype, fill, dims, units="", compressors="auto"):
         return group.create_array(
             name,
             shape=shape,
@@ -315,6 +278,7 @@ def _create_arrays(group, study: MonteCarloStudy) -> None:
             fill_value=fill,
             dimension_names=dims,
             attributes={"units": units},
+            compressors=compressors,
         )
 
     arr("time", (T,), (T,), "f8", np.nan, ("time",), "s")[:] = t
@@ -326,7 +290,9 @@ def _create_arrays(group, study: MonteCarloStudy) -> None:
     arr("status", (N,), (B,), "i1", STATUS["not run"], ("realisation",))
     arr("failure_time", (N,), (B,), "f8", np.nan, ("realisation",), "s")
     for name, unit in SERIES.items():
-        arr(name, (N, T), (B, tc), "f8", np.nan, ("realisation", "time"), unit)
+        # float series barely compress (to about 64 %) and compressing them costs the writing
+        # process CPU time that the workers need: stored raw
+        arr(name, (N, T), (B, tc), "f8", np.nan, ("realisation", "time"), unit, None)
     arr("iterations", (N, T), (B, tc), "i2", 0, ("realisation", "time"))
     for name in METRICS:
         arr(f"metric_{name}", (N,), (B,), "f8", np.nan, ("realisation",))

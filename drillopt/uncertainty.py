@@ -58,7 +58,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
 from scipy.linalg import eigh_tridiagonal
 
 __all__ = [
@@ -393,6 +392,8 @@ class HookLoadBeta:
     def scipy(self) -> Any:
         """The frozen ``scipy.stats.beta(alpha, beta, loc=w1, scale=w2 - w1)`` law of W_0."""
         a, b = _alpha_beta(self.w1, self.w2, self.w0, self.sigma)
+        from scipy import stats  # imported here: scipy.stats costs 0.3 s of import
+
         return stats.beta(a, b, loc=self.w1, scale=self.w2 - self.w1)
 
     # ------------------------------------------------------------------ law
