@@ -26,12 +26,12 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from drillopt.caseio import load_case
-from drillopt.dynamics.system import DynamicsOptions
-from drillopt.montecarlo import MonteCarloResult, MonteCarloStudy, gauss_expectation, run_montecarlo
+if TYPE_CHECKING:  # worker processes re-import this file: keep its top level light
+    from drillopt.montecarlo import MonteCarloResult, MonteCarloStudy
 
 #: what the seed reports for sigma = 5 kN (MODEL.md section 9): (mean, max) dispersion, None when
 #: the seed does not give it
@@ -116,6 +116,8 @@ def dispersion_table(summaries: dict[float, dict]) -> str:
 
 
 def gauss_table(study: MonteCarloStudy, mc: MonteCarloResult, n_max: int) -> tuple[str, dict]:
+    from drillopt.montecarlo import gauss_expectation
+
     met = mc.metrics()
     ok = mc.ok
     found: dict[str, int | None] = {}
@@ -232,6 +234,10 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true")
     args = ap.parse_args(argv)
 
+    from drillopt.caseio import load_case
+    from drillopt.dynamics.system import DynamicsOptions
+    from drillopt.montecarlo import MonteCarloStudy, run_montecarlo
+
     case = load_case("ritto2009")
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -271,7 +277,8 @@ def main(argv=None) -> int:
         law = study.hook_load_model()
         report.append(
             f"- sigma = {sigma / 1e3:g} kN: Beta(alpha = {law.alpha:.5g}, beta = {law.beta:.5g}), "
-            f"{s['completed']} realisations completed, {s['failed']} failed; {wall:.0f} s; "
+            f"{s['completed']} realisations completed, {s['failed']} failed; {wall:.0f} s wall "
+            f"in this call, {s['compute_time_s']:.0f} s of batch compute in all; "
             f"store {store}; figures in {out / tag}"
         )
         text, diag = diagnostics(mc)
