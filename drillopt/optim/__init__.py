@@ -1,0 +1,1 @@
+"""Robust setpoint optimisation (OPTIMIZATION.md)."""

@@ -1,0 +1,164 @@
+"""Per-scenario quantities of the robust optimisation as CasADi functions of p (OPTIMIZATION.md).
+
+One scenario is one run of the reduced model at p = (f_c, U_in, Omega, dW) (MODEL.md sections
+6-8) from the start of the study (``"steady"`` by default) to t_end; over the window
+[t_a, t_end] it gives
+
+- ``rop``: time mean of the bit axial speed (trapezoid rule over the window's steps, m/s);
+- ``severity``: the stick-slip severity (max w_bit - min w_bit) / (2 Omega), exact;
+- ``severity_smooth``: the same with the max and min replaced by log-sum-exp means at the
+  temperature tau_w (rad/s): smax(w) = m + tau log((1/N) sum exp((w_i - m) / tau)), m = max w,
+  and smin(w) = -smax(-w). smax lies in [max w - tau log N, max w], so the smooth severity is
+  below the exact one by at most tau log N / Omega; it is differentiable everywhere;
+- ``wob_max``: the largest dynamic weight-on-bit -f_bit over the window (N), exact;
+- ``wob_max_smooth``: its log-sum-exp version at the temperature tau_f (N);
+- ``converged``: 1 if every step's correction converged, else 0;
+- ``stick_fraction``: share of the window with w_bit < 0.1 Omega (exact, not differentiable).
+
+:func:`quantity_function` builds the Function p (4) -> q (len(QUANTITIES));
+:func:`jacobian_function` its Jacobian dq/dp by CasADi's algorithmic differentiation through the
+whole rollout (setup, chunks of the compiled Newmark rollout, the window's reductions); both
+are compiled by :class:`drillopt.optim.problem.ScenarioEvaluator`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from drillopt.dynamics.forces import bit_rock
+from drillopt.dynamics.newmark import SymbolicSystem
+from drillopt.dynamics.system import ReducedSystem
+
+#: outputs of the quantity function, in order
+QUANTITIES = (
+    "rop",
+    "severity",
+    "severity_smooth",
+    "wob_max",
+    "wob_max_smooth",
+    "converged",
+    "stick_fraction",
+)
+#: the differentiable ones (the solvers' constraint and objective functions)
+SMOOTH = ("rop", "severity_smooth", "wob_max_smooth")
+
+
+@dataclass(frozen=True)
+class Window:
+    """The window of the quantities: steps ``first`` .. ``n_steps`` (inclusive) of the run."""
+
+    t_start: float
+    t_end: float
+    dt: float
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.t_end / self.dt))
+
+    @property
+    def first(self) -> int:
+        return int(round(self.t_start / self.dt))
+
+
+def _lse_max(x: ca.MX, tau: float) -> ca.MX:
+    """m + tau log(mean(exp((x - m) / tau))), m = max(x): a smooth max of a row vector."""
+    m = ca.mmax(x)
+    # m is subtracted and added back: the value is the same for any constant, and the
+    # exponentials stay <= 1; the gradient of the result does not depend on m
+    return m + tau * ca.log(ca.sum2(ca.exp((x - m) / tau)) / x.numel())
+
+
+def quantity_function(
+    rs: ReducedSystem,
+    sym: SymbolicSystem,
+    window: Window,
+    tau_speed: float,
+    tau_force: float,
+    chunk: int = 1000,
+) -> ca.Function:
+    """The Function p (4) -> q (len(QUANTITIES)) of one scenario.
+
+    Parameters
+    ----------
+    rs, sym : ReducedSystem, SymbolicSystem
+        The reduced system and its CasADi Functions (its options give dt and the start).
+    window : Window
+        The window [t_a, t_end] (its dt must be the system's).
+    tau_speed, tau_force : float
+        Temperatures of the smooth max/min of the bit speed (rad/s) and of the WOB (N).
+    chunk : int
+        Steps per call of the rollout inside the graph.
+    """
+    n = rs.n
+    if abs(window.dt - rs.options.dt) > 1e-15:
+        raise ValueError(f"window.dt: got {window.dt!r}, expected the system's dt {rs.options.dt}")
+    if not (0 <= window.first < window.n_steps):
+        raise ValueError(
+            f"window: got [{window.t_start}, {window.t_end}] s, expected 0 <= t_a < t_end"
+        )
+    if not (tau_speed > 0 and tau_force > 0):
+        raise ValueError(
+            f"tau_speed, tau_force: got {tau_speed!r}, {tau_force!r}, expected temperatures > 0"
+        )
+    p = ca.MX.sym("p", 4)
+    out = sym.setup(p)
+    consts, x = list(out[:-1]), out[-1]
+    h = rs.options.dt
+    N = window.n_steps
+    roll = sym.rollout(chunk)
+    b_ax = ca.DM(rs.rows["bit_axial"]).T
+    b_t = ca.DM(rs.rows["bit_torsion"]).T
+    rops, ws, convs = [], [], []
+    done = 0
+    # the window's first sample (the state after step `first`; step 0 is x0)
+    if window.first == 0:
+        rops.append(ca.mtimes(b_ax, x[n : 2 * n]))
+        ws.append(ca.mtimes(b_t, x[n : 2 * n]))
+    while done < N:
+        X, _, _, conv = roll(x, done * h, p, *consts)
+        m = min(chunk, N - done)
+        lo = max(0, window.first - done - 1)  # columns j hold step done + 1 + j
+        if lo < m:
+            V = X[n : 2 * n, lo:m]
+            rops.append(ca.mtimes(b_ax, V))
+            ws.append(ca.mtimes(b_t, V))
+        convs.append(conv[:, :m])
+        x = X[:, m - 1]
+        done += m
+    rop = ca.horzcat(*rops)
+    w = ca.horzcat(*ws)
+    conv = ca.horzcat(*convs)
+    ns = rop.numel()
+    wts = np.full(ns, 1.0)
+    wts[0] = wts[-1] = 0.5
+    wts /= wts.sum()
+    wts = ca.DM(wts).T
+    a1, a2, a3, a4, a5, e = rs.bit_rock
+    f_bit, _ = bit_rock(rop, w, a1, a2, a3, a4, a5, e)
+    wob = -f_bit
+    omega = p[2]
+    q = [
+        ca.mtimes(rop, wts.T),
+        (ca.mmax(w) - ca.mmin(w)) / (2 * omega),
+        (_lse_max(w, tau_speed) + _lse_max(-w, tau_speed)) / (2 * omega),
+        ca.mmax(wob),
+        _lse_max(wob, tau_force),
+        ca.mmin(conv),
+        ca.mtimes(ca.if_else(w < 0.1 * omega, 1.0, 0.0), wts.T),
+    ]
+    return ca.Function("scenario_quantities", [p], [ca.vertcat(*q)], ["p"], ["q"])
+
+
+def jacobian_function(fun: ca.Function) -> ca.Function:
+    """p -> (q, dq/dp) of :func:`quantity_function`'s Function, by algorithmic differentiation."""
+    p = ca.MX.sym("p", fun.size_in(0))
+    q = fun(p)
+    return ca.Function(
+        "scenario_quantities_jac", [p], [q, ca.jacobian(q, p)], ["p"], ["q", "dq_dp"]
+    )
+
+
+__all__ = ["QUANTITIES", "SMOOTH", "Window", "jacobian_function", "quantity_function"]

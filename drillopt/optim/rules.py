@@ -1,0 +1,290 @@
+"""Scenario rules of the expectation over W_0, with their derivatives w.r.t. the bit force.
+
+The Beta law of W_0 (MODEL.md section 8) has its mean at w_0 = w_2 - f_c, so choosing the bit
+force moves the scenarios: the deviations dW_k = W_k - w_0 and, for the Gauss rule, the weights
+depend on f_c through alpha(w_0), beta(w_0) (and sigma = delta w_0 when the study gives delta).
+Both rules return the derivatives d dW_k / d f_c and d w_k / d f_c (OPTIMIZATION.md
+"Expectation over W_0"):
+
+- :func:`gauss_scenarios`: the n-point Gauss-Jacobi rule (nodes z_k of the standardised variable,
+  eigenvalues of the closed-form Jacobi matrix J(alpha, beta) of
+  :meth:`drillopt.uncertainty.HookLoadBeta.gauss_nodes`; dW_k = sigma z_k). The derivatives are
+  exact: dJ/df_c by CasADi's algorithmic differentiation of the closed-form entries, then first-
+  order perturbation of the symmetric eigenproblem, dz_k = v_k^T dJ v_k and
+  dv_k = sum_{j != k} (v_j^T dJ v_k) / (z_k - z_j) v_j, weights w_k = v_k[0]^2.
+- :func:`sample_scenarios`: the sample average with common random numbers: fixed uniforms u_k
+  from the study seed, x_k = I^-1(u_k; alpha, beta) (the regularised incomplete beta function),
+  W_k = w_1 + (w_2 - w_1) x_k, weights 1/N. dx_k/df_c by implicit differentiation of
+  I(x_k; alpha, beta) = u_k: dx = -(I_alpha d alpha + I_beta d beta) / f(x_k), with
+  I_alpha = int_0^x ln t f(t) dt - I (psi(alpha) - psi(alpha + beta)) and
+  I_beta = int_0^x ln(1 - t) f(t) dt - I (psi(beta) - psi(alpha + beta)) (f the Beta density),
+  the integrals by adaptive quadrature over the support of f (relative accuracy ~1e-12).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy import integrate, special
+from scipy.linalg import eigh_tridiagonal
+
+
+@dataclass
+class ScenarioSet:
+    """Scenarios of one bit force (plain data, SI).
+
+    Attributes
+    ----------
+    bit_force : float
+        f_c (N).
+    w0 : float
+        Mean hook load w_2 - f_c (N).
+    deviations, weights : numpy.ndarray
+        dW_k = W_k - w_0 (N) and the weights (sum 1).
+    d_deviations, d_weights : numpy.ndarray
+        Their derivatives w.r.t. f_c (per N).
+    """
+
+    bit_force: float
+    w0: float
+    deviations: np.ndarray
+    weights: np.ndarray
+    d_deviations: np.ndarray
+    d_weights: np.ndarray
+
+    @property
+    def hook_loads(self) -> np.ndarray:
+        return self.w0 + self.deviations
+
+
+def _alpha_beta_sx(w1: float, w2: float, w0, sigma):
+    # MODEL.md section 8 (seed eqs. 24-37), as in drillopt.uncertainty
+    span = w2 - w1
+    x = (w0 - w1) / span
+    y = (w2 - w0) / span
+    delta_x = sigma / (w0 - w1)
+    alpha = y / delta_x**2 - x
+    beta = alpha * ((w2 - w0) / (w0 - w1))
+    return alpha, beta
+
+
+def _jacobi_entries(alpha, beta, n: int):
+    """Diagonal and off-diagonal of the Jacobi matrix of the standardised Beta variable
+    (the closed form of :func:`drillopt.uncertainty._beta_gauss_standardised`)."""
+    c = alpha + beta
+    diag = []
+    for k in range(n):
+        diag.append(
+            -2.0
+            * k
+            * (alpha - beta)
+            * (c + k - 1.0)
+            * ca.sqrt(c + 1.0)
+            / ((c + 2.0 * k) * (c + 2.0 * k - 2.0) * ca.sqrt(alpha * beta))
+        )
+    off = []
+    for j in range(1, n):
+        off2 = (
+            j
+            * ((alpha + j - 1.0) / alpha)
+            * ((beta + j - 1.0) / beta)
+            * (c / (c + 2.0 * j - 2.0)) ** 2
+            * ((c + 1.0) / (c + 2.0 * j - 3.0))
+            * ((c + j - 2.0) / (c + 2.0 * j - 1.0))
+        )
+        off.append(ca.sqrt(off2))
+    return diag, off
+
+
+def _gauss_entry_function(w1: float, w2: float, n: int, delta: bool) -> ca.Function:
+    """(f_c, s) -> (diag, off, sigma) and their derivatives w.r.t. f_c; s is sigma or delta."""
+    fc = ca.SX.sym("f_c")
+    s = ca.SX.sym("s")
+    w0 = w2 - fc
+    sigma = s * w0 if delta else s
+    alpha, beta = _alpha_beta_sx(w1, w2, w0, sigma)
+    diag, off = _jacobi_entries(alpha, beta, n)
+    d = ca.vertcat(*diag)
+    o = ca.vertcat(*off) if off else ca.SX(0, 1)
+    return ca.Function(
+        "gauss_entries",
+        [fc, s],
+        [
+            d,
+            o,
+            sigma,
+            ca.jacobian(d, fc),
+            ca.jacobian(o, fc) if off else ca.SX(0, 1),
+            ca.jacobian(sigma, fc),
+        ],
+    )
+
+
+_ENTRY_CACHE: dict = {}
+
+
+def gauss_scenarios(
+    w1: float,
+    w2: float,
+    bit_force: float,
+    n: int,
+    sigma: float | None = None,
+    delta: float | None = None,
+) -> ScenarioSet:
+    """The n-point Gauss-Jacobi rule of W_0 at ``bit_force`` and its derivatives (module doc).
+
+    Exactly one of ``sigma`` (N) and ``delta`` (sigma = delta w_0) is given.
+    """
+    if (sigma is None) == (delta is None):
+        raise ValueError("sigma, delta: got both or neither, expected exactly one")
+    key = (w1, w2, int(n), delta is not None)
+    if key not in _ENTRY_CACHE:
+        _ENTRY_CACHE[key] = _gauss_entry_function(w1, w2, int(n), delta is not None)
+    fun = _ENTRY_CACHE[key]
+    s = sigma if sigma is not None else delta
+    d, o, sig, dd, do, dsig = (np.array(v, float).ravel() for v in fun(bit_force, s))
+    sig, dsig = float(sig[0]), float(dsig[0])
+    w0 = w2 - bit_force
+    if n == 1:
+        z, vec = d.copy(), np.ones((1, 1))
+    else:
+        z, vec = eigh_tridiagonal(d, o)
+    # dJ as a dense symmetric matrix (small: n <= a few tens)
+    dJ = np.diag(dd)
+    if n > 1:
+        dJ += np.diag(do, 1) + np.diag(do, -1)
+    A = vec.T @ dJ @ vec  # A[j, k] = v_j^T dJ v_k
+    dz = np.diag(A).copy()
+    w = vec[0, :] ** 2
+    dw = np.zeros(n)
+    for k in range(n):
+        dv0 = 0.0
+        for j in range(n):
+            if j != k:
+                dv0 += A[j, k] / (z[k] - z[j]) * vec[0, j]
+        dw[k] = 2.0 * vec[0, k] * dv0
+    total = w.sum()
+    weights = w / total
+    d_weights = dw / total - w * dw.sum() / total**2
+    return ScenarioSet(
+        bit_force=float(bit_force),
+        w0=float(w0),
+        deviations=sig * z,
+        weights=weights,
+        d_deviations=dsig * z + sig * dz,
+        d_weights=d_weights,
+    )
+
+
+def common_uniforms(seed: int, n: int) -> np.ndarray:
+    """The fixed uniforms u_k of the sample-average rule: draw k from SeedSequence(seed, (k,))."""
+    return np.array(
+        [
+            np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(k,))).random()
+            for k in range(n)
+        ]
+    )
+
+
+def _dI(x: float, a: float, b: float) -> tuple[float, float, float]:
+    """I(x; a, b), dI/da, dI/db of the regularised incomplete beta function."""
+    lb = special.betaln(a, b)
+
+    def f(t):
+        return np.exp((a - 1.0) * np.log(t) + (b - 1.0) * np.log1p(-t) - lb)
+
+    m = (a - 1.0) / (a + b - 2.0)  # mode
+    s = np.sqrt(a * b / ((a + b) ** 2 * (a + b + 1.0)))
+    lo = max(0.0, m - 60.0 * s)
+    hi = x
+    opts = {"epsabs": 0.0, "epsrel": 1e-13, "limit": 200}
+    if hi <= lo:
+        ia = ib = 0.0
+    else:
+        pts = [p for p in (m - 5 * s, m, m + 5 * s) if lo < p < hi]
+        ia = integrate.quad(lambda t: np.log(t) * f(t), lo, hi, points=pts or None, **opts)[0]
+        ib = integrate.quad(lambda t: np.log1p(-t) * f(t), lo, hi, points=pts or None, **opts)[0]
+    I_ = special.betainc(a, b, x)
+    psi_ab = special.digamma(a + b)
+    return (
+        float(I_),
+        float(ia - I_ * (special.digamma(a) - psi_ab)),
+        float(ib - I_ * (special.digamma(b) - psi_ab)),
+    )
+
+
+def sample_scenarios(
+    w1: float,
+    w2: float,
+    bit_force: float,
+    uniforms: np.ndarray,
+    sigma: float | None = None,
+    delta: float | None = None,
+) -> ScenarioSet:
+    """The sample-average rule with common random numbers ``uniforms`` (module doc)."""
+    if (sigma is None) == (delta is None):
+        raise ValueError("sigma, delta: got both or neither, expected exactly one")
+    fc = ca.SX.sym("f_c")
+    w0s = w2 - fc
+    sig_s = sigma if sigma is not None else delta * w0s
+    a_s, b_s = _alpha_beta_sx(w1, w2, w0s, sig_s)
+    ab = ca.Function("ab", [fc], [a_s, b_s, ca.jacobian(a_s, fc), ca.jacobian(b_s, fc)])
+    a, b, da, db = (float(v) for v in ab(bit_force))
+    u = np.asarray(uniforms, float)
+    x = special.betaincinv(a, b, u)
+    span = w2 - w1
+    w0 = w2 - bit_force
+    dev = w1 + span * x - w0
+    lb = special.betaln(a, b)
+    ddev = np.empty_like(x)
+    for k, xk in enumerate(x):
+        _, Ia, Ib = _dI(float(xk), a, b)
+        pdf = np.exp((a - 1.0) * np.log(xk) + (b - 1.0) * np.log1p(-xk) - lb)
+        dx = -(Ia * da + Ib * db) / pdf
+        ddev[k] = span * dx + 1.0  # d(w1 + span x - (w2 - f_c)) / d f_c
+    n = u.size
+    return ScenarioSet(
+        bit_force=float(bit_force),
+        w0=float(w0),
+        deviations=dev,
+        weights=np.full(n, 1.0 / n),
+        d_deviations=ddev,
+        d_weights=np.zeros(n),
+    )
+
+
+def scenario_rule(study) -> Callable[[float], ScenarioSet]:
+    """f_c -> ScenarioSet for a :class:`drillopt.optstudy.Study` (its rule, n, seed, sigma)."""
+    case = study.case
+    w1, w2 = case.hook_load.minimum, case.hook_load.maximum
+    unc = study.uncertainty
+    rule = study.scenarios
+    if rule.rule == "gauss":
+        return lambda fc: gauss_scenarios(w1, w2, fc, rule.n, unc.sigma, unc.delta)
+    u = common_uniforms(rule.seed, rule.n)
+    return lambda fc: sample_scenarios(w1, w2, fc, u, unc.sigma, unc.delta)
+
+
+def nominal_scenarios(bit_force: float, w2: float) -> ScenarioSet:
+    """The nominal problem: one scenario at W_0 = w_0 exactly."""
+    return ScenarioSet(
+        float(bit_force),
+        float(w2 - bit_force),
+        np.zeros(1),
+        np.ones(1),
+        np.zeros(1),
+        np.zeros(1),
+    )
+
+
+__all__ = [
+    "ScenarioSet",
+    "common_uniforms",
+    "gauss_scenarios",
+    "nominal_scenarios",
+    "sample_scenarios",
+    "scenario_rule",
+]
