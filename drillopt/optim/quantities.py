@@ -6,12 +6,14 @@ One scenario is one run of the reduced model at p = (f_c, U_in, Omega, dW) (MODE
 
 - ``rop``: time mean of the bit axial speed (trapezoid rule over the window's steps, m/s);
 - ``severity``: the stick-slip severity (max w_bit - min w_bit) / (2 Omega), exact;
-- ``severity_smooth``: the same with the max and min replaced by log-sum-exp means at the
-  temperature tau_w (rad/s): smax(w) = m + tau log((1/N) sum exp((w_i - m) / tau)), m = max w,
-  and smin(w) = -smax(-w). smax lies in [max w - tau log N, max w], so the smooth severity is
-  below the exact one by at most tau log N / Omega; it is differentiable everywhere;
+- ``severity_smooth``: the same with the max and min replaced by log-sum-exp at the
+  temperature tau_w (rad/s): smax(w) = m + tau log(sum exp((w_i - m) / tau)), m = max w, and
+  smin(w) = -smax(-w). smax lies in [max w, max w + tau log N], so the smooth severity is an
+  upper bound of the exact one, above it by at most tau log N / Omega: a setpoint that meets a
+  smoothed limit meets the exact one. It is differentiable everywhere;
 - ``wob_max``: the largest dynamic weight-on-bit -f_bit over the window (N), exact;
-- ``wob_max_smooth``: its log-sum-exp version at the temperature tau_f (N);
+- ``wob_max_smooth``: its log-sum-exp version at the temperature tau_f (N), an upper bound
+  (above by at most tau_f log N);
 - ``converged``: 1 if every step's correction converged, else 0;
 - ``stick_fraction``: share of the window with w_bit < 0.1 Omega (exact, not differentiable).
 
@@ -64,11 +66,11 @@ class Window:
 
 
 def _lse_max(x: ca.MX, tau: float) -> ca.MX:
-    """m + tau log(mean(exp((x - m) / tau))), m = max(x): a smooth max of a row vector."""
+    """m + tau log(sum exp((x - m) / tau)), m = max(x): a smooth upper bound of max(x)."""
     m = ca.mmax(x)
     # m is subtracted and added back: the value is the same for any constant, and the
     # exponentials stay <= 1; the gradient of the result does not depend on m
-    return m + tau * ca.log(ca.sum2(ca.exp((x - m) / tau)) / x.numel())
+    return m + tau * ca.log(ca.sum2(ca.exp((x - m) / tau)))
 
 
 def quantity_function(
