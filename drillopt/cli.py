@@ -493,6 +493,10 @@ def build_parser() -> argparse.ArgumentParser:
     from drillopt.cli_montecarlo import add_parser as add_montecarlo
 
     add_montecarlo(sub)
+
+    from drillopt.cli_optim import add_parsers as add_optim
+
+    add_optim(sub)
     return p
 
 

@@ -110,11 +110,11 @@ def test_shipped_study_loads_in_si(seed_case) -> None:
 
     assert study.uncertainty == Uncertainty(sigma=5e3)
     assert study.sigma_at(60e3) == 5e3
-    assert study.window == (10.0, 20.0)
+    assert study.window == (20.0, 30.0)
     sim = study.simulation
     assert (sim.t_end, sim.window_start, sim.dt, sim.start, sim.perturbation) == (
+        30.0,
         20.0,
-        10.0,
         0.002,
         "steady",
         0.01,
@@ -171,7 +171,7 @@ def test_methods(shipped) -> None:
     assert isinstance(opts, DynamicsOptions)
     assert (opts.dt, opts.t_end, opts.start, opts.steady_perturbation) == (
         0.002,
-        20.0,
+        30.0,
         "steady",
         0.01,
     )
@@ -481,9 +481,9 @@ BAD = [
     (_set("limits.pump.enabled", "yes"), "limits.pump.enabled", "'yes'", ["true or false"]),
     (_set("limits.buckling.smoothing", "-1 N"), "limits.buckling.smoothing", "'-1 N'", ["> 0 N"]),
     (
-        _set("simulation.window_start", "20 s"),
+        _set("simulation.window_start", "30 s"),
         "simulation.window_start",
-        "'20 s'",
+        "'30 s'",
         ["< simulation.t_end"],
     ),
     (_set("simulation.window_start", "-1 s"), "simulation.window_start", "'-1 s'", [">= 0 s"]),
