@@ -1,0 +1,116 @@
+"""The shipped robust study: each solver's wall time and simulations, and the cost of a gradient.
+
+Run: ``python benchmarks/bench_optimize.py [--study studies/robust_vs_nominal.toml]
+[--solvers ipopt scp] [--nominal]``
+
+Prints, in one run: the build time of the problem (model, CasADi Functions, compiling the
+quantity Function and its AD Jacobian, or loading them from the cache), the wall time of one
+objective evaluation (all scenarios, values only) and of one objective-plus-gradient evaluation
+(values and the Jacobians of every scenario, chain rule through the Beta scenarios) at the start
+point, best of 3 at fresh points, and their ratio; then for each solver: status, iterations,
+wall time, simulations (values only) and simulations with gradients, and the E[ROP] found, with
+the relative difference between the solvers (target: within 1 %) and the total against the
+10-minute target. Nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+TARGET_S = 600.0
+
+
+def main() -> None:
+    root = Path(__file__).resolve().parents[1]
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--study", default=str(root / "studies" / "robust_vs_nominal.toml"))
+    ap.add_argument("--solvers", nargs="+", default=["ipopt", "scp"])
+    ap.add_argument("--nominal", action="store_true", help="the nominal problem instead")
+    args = ap.parse_args()
+
+    from drillopt.cli_optim import _load
+    from drillopt.optim.problem import ScenarioEvaluator
+    from drillopt.optim.run import optimize
+
+    study = _load(args.study)
+    t0 = time.perf_counter()
+    ev = ScenarioEvaluator.from_study(study, nominal=args.nominal)
+    build = time.perf_counter() - t0
+    z0 = study.start_point()
+    K = ev.rule(float(z0[0])).weights.size
+    t_val, t_grad = [], []
+    for k in range(3):
+        z = z0 * (1 + 1e-6 * (k + 1))  # a fresh point: nothing cached
+        t = time.perf_counter()
+        ev.evaluate(z, derivatives=False)
+        t_val.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        ev.evaluate(z * (1 + 1e-7), derivatives=True)
+        t_grad.append(time.perf_counter() - t)
+    tv, tg = min(t_val), min(t_grad)
+    problem = "nominal" if args.nominal else "robust"
+    t_a, t_b = study.window
+    print(
+        f"# bench_optimize: {study.name}, {problem} problem, {K} scenario(s) "
+        f"({study.scenarios.rule}), runs of {study.simulation.t_end:g} s, window "
+        f"[{t_a:g}, {t_b:g}] s, dt {study.simulation.dt:g} s"
+    )
+    rows = [
+        ("build (model, Functions, compile or cache)", f"{build:.1f} s", ""),
+        ("one objective evaluation", f"{tv:.3f} s", f"{K} simulations, best of 3"),
+        (
+            "one objective + gradient evaluation",
+            f"{tg:.3f} s",
+            f"{K} simulations with AD Jacobians; ratio {tg / tv:.1f} x the objective alone",
+        ),
+    ]
+    found = {}
+    total = build
+    for solver in args.solvers:
+        ev.cache.clear()
+        res, _ = optimize(study, nominal=args.nominal, solver=solver, evaluator=ev)
+        total += res.wall_time_s
+        found[solver] = res.report["expected_rop_m_per_s"]
+        sp = res.report["setpoint"]
+        rows.append(
+            (
+                f"{solver}",
+                f"{res.wall_time_s:.1f} s",
+                f"{res.status}; {res.iterations} iterations; {res.simulations} simulations + "
+                f"{res.gradient_simulations} with gradients; E[ROP] "
+                f"{res.report['expected_rop_m_per_h']:.4f} m/h at {sp['wob_kn']:.2f} kN, "
+                f"{sp['rpm']:.1f} rpm, U_i {sp['inlet_velocity_m_per_s']:.3f} m/s",
+            )
+        )
+    if len(found) == 2:
+        a, b = found.values()
+        rel = abs(a - b) / max(abs(a), abs(b))
+        rows.append(
+            (
+                "solvers' E[ROP] difference",
+                f"{100 * rel:.3f} %",
+                f"target <= 1 %: {'met' if rel <= 0.01 else 'NOT met'}",
+            )
+        )
+    rows.append(
+        (
+            "build + all solves",
+            f"{total:.1f} s",
+            f"target <= {TARGET_S:g} s per solve: "
+            f"{'met' if total <= TARGET_S else 'see the rows above'}",
+        )
+    )
+    w = max(len(r[0]) for r in rows)
+    for name, value, note in rows:
+        print(f"{name:<{w}}  {value:>10}  {note}")
+
+
+if __name__ == "__main__":
+    main()
