@@ -85,7 +85,7 @@ def plot_map(cmp: dict, path: str | os.PathLike, ss_max: float, buckling_max: fl
         f"map at flow {v['slice_flow_m_per_s']:.3g} m/s (same scenarios as the robust problem)",
         fontsize=9,
     )
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     return Path(path)

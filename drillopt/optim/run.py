@@ -235,7 +235,13 @@ def out_of_sample(
         "critical_bit_force_n": fcr,
         "buckling_margin_n": float(fcr - wob.max()),
         "mean_cuttings_concentration": float(conc.mean()),
-        "hole_cleaning_margin": float(lim["hole_cleaning"].max - conc.max()),
+        "max_cuttings_concentration": float(conc.max()),
+        # the margin of the study's form: against E[c] for an expectation limit, else the worst
+        "hole_cleaning_margin": float(
+            lim["hole_cleaning"].max
+            - (conc.mean() if lim["hole_cleaning"].form == "expectation" else conc.max())
+        ),
+        "hole_cleaning_worst_margin": float(lim["hole_cleaning"].max - conc.max()),
         "pump_pressure_pa": float(pump),
         "pump_margin_pa": float(lim["pump"].max - pump),
         "rop_samples_m_per_s": rop.tolist(),
