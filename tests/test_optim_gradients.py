@@ -16,22 +16,29 @@
 5. The smooth max/min are upper bounds of the exact ones, by at most tau log N.
 
 Finite-difference error study (the approach of tests/test_dynamics_consistency.py). Central
-differences at the relative steps r = 1 .. 1e-8 of a scale per variable (the actual step is
-(x + h) - (x - h) in floating point). Error model: truncation c_t r^2 plus round-off c_n / r.
-c_t comes from the largest step; where the truncation is visible above the round-off there, the
-error must fall by 100 per decade between the two largest steps (the h^2 law), so that c_t is
-the truncation constant and not an accident. c_n = 3 sqrt(2) sigma / (2 scale max |dq/dx|):
-three standard deviations of (e+ - e-) / (2 h) for the round-off e of the function, whose
-standard deviation sigma is measured apart, by the ECnoise estimate (Moré and Wild, SIAM J.
-Sci. Comput. 33 (2011) 1292): the k-th differences (k = 3 .. 6) of 9 values at spacings of
-1e-6 scale, sigma^2 = (k!)^2 / (2k)! mean(Delta^k f ^ 2), the largest of the four orders. (The
-spread of f over perturbations of a few ulps, which tests/test_dynamics_consistency.py uses,
-underestimates it here by up to 20 times: at ulp distances the round-off of neighbouring
-evaluations is still correlated; 1e-6 of the scale decorrelates it and its truncation, of order
-f'''' (1e-6 scale)^4, is far below the round-off.) The step of the check is where the model is
-smallest; every step's error must be within 3 times the model, and the model at its minimum
-below a stated resolution, so that an AD error above the resolution would show as a floor above
-the model. The round-off regime is seen as the error rising again at the smallest steps.
+differences at relative steps r = 1, 10^-0.5, .., 1e-7 (half decades) of a scale per variable;
+the actual step is (x + h) - (x - h) in floating point. Model of the error (relative to
+max |dq/dx|): truncation c_t r^2 plus round-off c_n / r.
+
+- c_n = 3 sqrt(2) sigma / (2 scale max |dq/dx|): three standard deviations of (e+ - e-) / (2 h)
+  for the round-off e of the function, whose standard deviation sigma is measured apart, by
+  the ECnoise estimate (More and Wild, SIAM J. Sci. Comput. 33 (2011) 1292): the k-th
+  differences (k = 3 .. 6) of 9 values at spacings of 1e-6 scale, sigma^2 = (k!)^2 / (2k)!
+  mean((Delta^k f)^2), the largest of the four orders. (The spread of f over perturbations of a
+  few ulps, which tests/test_dynamics_consistency.py uses, underestimates it here by factors
+  of 5 to 70: at ulp distances the round-off of neighbouring evaluations is still correlated; at
+  1e-6 of the scale it is not, and the truncation in the differences, of order
+  f^(k) (1e-6 scale)^k, is far below the round-off.)
+- c_t = error / r^2 at the smallest step where truncation still dominates (error > 10 c_n / r);
+  the two smallest such steps must follow the h^2 law (a factor 5 .. 20 per half decade), so
+  that c_t is the truncation constant, not an accident. The largest steps may lie outside the
+  asymptotic regime (a chance row's logistic, of width 0.02 max, is crossed by a 10 kN step):
+  there the error need only decrease. Where no step is truncation-dominated (the flow
+  derivatives of the dynamics), c_t is the largest step's error, an upper bound.
+- Every asymptotic step's error is within MODEL_FACTOR = 3 times the model (measured: at most
+  1.73 where the tests pass); the model at its minimum (the balanced step) is below a stated
+  resolution, so that an AD error above the resolution would show as a floor above the model;
+  and the error rises again at the smallest steps (the round-off regime, the V of the study).
 
 Runs are short (4 s with the window [2, 4] s, steady start, dt = 2 ms: 1001 samples) so that the
 file stays fast; the compiled quantity Function and its Jacobian (about 25 s to compile) are
@@ -40,15 +47,18 @@ shared by every test through the module's code cache (the same generated code).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
-import tomllib
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - python 3.10
+    import tomli as tomllib
 
 from drillopt.caseio import load_case
 from drillopt.dynamics.compile import compiled
@@ -80,15 +90,15 @@ W1, W2 = 408e3, 1078e3  # hook-load support of the seed case (N)
 T_END, T_A = 4.0, 2.0
 TAU_W, TAU_F = 0.1, 100.0
 
-#: relative FD steps
-STEPS = 10.0 ** -np.arange(0, 9)
+#: relative FD steps, by half decades (the h^2 law is a factor 10 per step)
+STEPS = 10.0 ** -np.arange(0.0, 7.01, 0.5)
 #: spacing of the ECnoise values, relative to the scale
 NOISE_SPACING = 1e-6
 #: three standard deviations of (e+ - e-) / (2 h) for iid round-off e of standard deviation
 #: sigma: 3 sqrt(2) sigma / (2 h)
 NOISE_FACTOR = 3.0 * math.sqrt(2.0) / 2.0
-#: tolerance of every step's error against the model (a single sample of the round-off may
-#: exceed three standard deviations; the largest error / model over this file is 1.25)
+#: tolerance of every asymptotic step's error against the model (a single sample of the
+#: round-off may exceed three standard deviations; measured at most 1.73 where tests pass)
 MODEL_FACTOR = 3.0
 
 
@@ -149,6 +159,8 @@ class StepStudy:
     model: np.ndarray
     c_t: float
     c_n: float
+    i_t: int  # the smallest truncation-dominated step (0 if none)
+    truncation_seen: bool
 
     @property
     def i_star(self) -> int:
@@ -166,23 +178,30 @@ class StepStudy:
 
 
 def analyse(sw: Sweep, name: str, exact, label: str = "") -> StepStudy:
+    """The error of the FD at every step and its model c_t r^2 + c_n / r (module docstring)."""
     exact = np.ravel(np.asarray(exact, float))
     s = np.abs(exact).max()
     assert s > 0, f"{label or name}: zero derivative, use assert_zero_derivative"
     err = np.abs(sw.fd[name] - exact[None, :]).max(axis=1) / s
     c_n = NOISE_FACTOR * float(sw.sigma[name].max()) / (sw.scale * s)
-    c_t = float(err[0] / STEPS[0] ** 2)
+    dominated = np.flatnonzero(err > 10 * c_n / STEPS)
+    i_t = int(dominated.max()) if dominated.size else 0
+    c_t = float(err[i_t] / STEPS[i_t] ** 2)
     model = c_t * STEPS**2 + c_n / STEPS
-    return StepStudy(label or name, err, model, c_t, c_n)
+    return StepStudy(label or name, err, model, c_t, c_n, i_t, bool(dominated.size))
 
 
 def check(st: StepStudy, resolution: float) -> None:
     """The assertions of the error study (module docstring)."""
     info = st.table()
-    if st.err[0] > 10 * st.c_n / STEPS[0]:
-        # truncation dominates the largest step: it must follow the h^2 law
-        assert 50 < st.err[0] / st.err[1] < 200, info
-    assert np.all(st.err <= MODEL_FACTOR * st.model), info
+    i_t = st.i_t
+    if st.truncation_seen and i_t > 0 and st.err[i_t - 1] > 10 * st.c_n / STEPS[i_t - 1]:
+        # the two smallest truncation-dominated steps follow the h^2 law: a factor 10 per half
+        # decade (so that c_t is the truncation constant, not an accident of one step)
+        assert 5 < st.err[i_t - 1] / st.err[i_t] < 20, info
+    # the asymptotic steps (r <= r_t) are within the model; the larger ones only decrease
+    assert np.all(st.err[i_t:] <= MODEL_FACTOR * st.model[i_t:]), info
+    assert np.all(np.diff(st.err[: i_t + 1]) < 0), info
     assert st.model[st.i_star] < resolution, info
     # the round-off regime: the error grows again at small steps (the V of the study)
     assert st.err[-1] > 10 * st.err.min(), info
@@ -274,18 +293,20 @@ P_RESOLUTION = (1e-7, 1e-4, 1e-7, 1e-7)
 def quantity_study(request, scenario):
     """AD Jacobian of the smooth quantities at a setpoint and the FD sweeps of every p_j.
 
-    Measured (error relative to |dq/dp_j|; best error and its step r):
+    Measured (error relative to |dq/dp_j|: best error, at the relative step r; steps of 2 kN,
+    1 m/s, 1 rad/s, 2 kN times r):
 
-        100 kN, 100 rpm       f_c            U_in           Omega          dW
-        rop              1.1e-11 (1e-3)  4.3e-07 (1e-1)  4.0e-10 (1e-4)  2.0e-11 (1e-3)
-        severity_smooth  5.7e-09 (1e-3)  1.4e-06 (1e-2)  4.1e-10 (1e-4)  3.6e-09 (1e-3)
-        wob_max_smooth   2.4e-13 (1e-3)  2.7e-06 (1e+0)  1.4e-08 (1e-3)  8.2e-15 (1e-3)
-        90 kN, 180 rpm
-        rop              1.3e-11 (1e-3)  3.3e-07 (1e-3)  1.2e-10 (1e-5)  1.5e-11 (1e-3)
-        severity_smooth  2.5e-09 (1e-3)  6.6e-07 (1e+0)  3.0e-09 (1e-3)  2.0e-09 (1e-3)
-        wob_max_smooth   1.9e-13 (1e-2)  2.3e-06 (1e+0)  1.2e-08 (1e-3)  1.2e-13 (1e-3)
+        100 kN, 100 rpm   f_c              U_in             Omega            dW
+        rop               3.0e-11 (3e-3)   6.9e-07 (1e-1)   2.6e-10 (1e-4)   4.7e-12 (3e-3)
+        severity_smooth   2.6e-09 (3e-3)   1.3e-06 (3e-1)   2.8e-10 (1e-4)   2.8e-09 (3e-3)
+        wob_max_smooth    1.7e-14 (3e-3)   6.8e-07 (3e-1)   6.5e-09 (3e-4)   8.2e-15 (1e-2)
+        90 kN, 180 rpm, dW = -2 kN
+        rop               4.7e-12 (3e-3)   6.0e-07 (1e+0)   5.5e-11 (1e-3)   3.9e-12 (1e-2)
+        severity_smooth   2.3e-09 (3e-3)   5.2e-07 (1e+0)   3.8e-10 (3e-5)   9.9e-10 (3e-3)
+        wob_max_smooth    3.6e-14 (3e-2)   9.7e-07 (1e+0)   1.1e-09 (3e-3)   1.7e-13 (3e-2)
 
-    (measured with a 1e4 N scale for f_c and dW; the steps of the table are relative to it)
+    The model's minimum is at most 3.0e-8 for f_c, Omega and dW (P_RESOLUTION 1e-7) and
+    2.1e-5 for U_in (1e-4); every error is within 1.2 times the model.
     """
     p0 = SETPOINTS[request.param]
     idx = [QUANTITIES.index(n) for n in SMOOTH]
@@ -348,9 +369,19 @@ def test_quantity_ad_matches_finite_differences(quantity_study, quantity, j):
 
 #: FD scale of the bit force for the rules (10 kN)
 RULE_SCALE = 1e4
-#: resolution of the rules' FD (measured model minima 1e-10 .. 2e-7)
-RULE_RESOLUTION = 1e-6
-DISPERSIONS = {"sigma_5kN": {"sigma": 5e3}, "sigma_1kN": {"sigma": 1e3}, "delta_0.005": {"delta": 5e-3}}
+#: resolution of the rules' FD (measured model minima: Gauss 2.3e-10 .. 2.5e-9, sample rule
+#: where it passes 1.2e-8)
+RULE_RESOLUTION = 1e-7
+#: the sample rule's: its deviations w_1 + span x_k - w_0 are differences of hook loads ~1e6 N
+#: (round-off ~1e-10 N) while d dW_k/d f_c is only ~5e-5 at sigma = 1 kN, so that the FD
+#: resolves it to 1.6e-7 .. 3.4e-7 there (measured with the centred-score quadrature of
+#: rules._dI, which passes every case of the test)
+SAMPLE_RESOLUTION = 1e-6
+DISPERSIONS = {
+    "sigma_5kN": {"sigma": 5e3},
+    "sigma_1kN": {"sigma": 1e3},
+    "delta_0.005": {"delta": 5e-3},
+}
 
 
 def _sigma(bit_force: float, disp: dict) -> float:
@@ -394,9 +425,10 @@ def _rule_outputs(rule):
 @pytest.mark.parametrize("n", [3, 5])
 def test_gauss_rule_derivatives(n, disp, bit_force):
     """d dW_k / d f_c and d w_k / d f_c of the Gauss rule (eigen-perturbation of the Jacobi
-    matrix) against FD. Measured at 80 kN (best error, at r = 1e-4): sigma 5 kN: 2.2e-10 and
-    2.9e-10 (n = 3), 3.2e-10, 3.9e-10 (n = 5); sigma 1 kN: 7.0e-10, 1.2e-9 and 1.4e-9, 1.1e-9;
-    delta 0.005: 1.1e-10, 1.1e-10 and 1.6e-10, 2.6e-10. n = 1 is exact (dW = 0, w = 1)."""
+    matrix) against FD (steps of 10 kN times r). Measured best errors (deviations, weights),
+    at r = 1e-4 .. 1e-5: 80 kN, sigma 5 kN: 2.2e-10, 2.9e-10 (n = 3), 3.2e-10, 3.9e-10 (n = 5);
+    sigma 1 kN: 7.0e-10, 1.2e-9 and 1.4e-9, 1.1e-9; delta 0.005: 1.1e-10, 1.0e-10 and 8.6e-11,
+    2.6e-10; at 40 kN 7.1e-11 .. 9.0e-10. n = 1 is exact (dW = 0, w = 1: the other test)."""
     kw = DISPERSIONS[disp]
 
     def rule(fc):
@@ -411,40 +443,30 @@ def test_gauss_rule_derivatives(n, disp, bit_force):
     assert sc.d_weights.sum() == pytest.approx(0.0, abs=1e-12 * np.abs(sc.d_weights).max())
 
 
-SAMPLE_FLOOR_REASON = (
-    "rules.sample_scenarios: d_deviations loses ~4 digits at sigma = 1 kN (alpha ~ 4e4, beta "
-    "~ 6e3): FD and a 50-digit mpmath reference agree, the code is off by 3e-4 .. 7e-4 "
-    "(a floor of 4.9e-4 over r = 1e-2 .. 1e-5, against a model of ~1e-6). Two cancellations: "
-    "_dI computes I_alpha = int_0^x ln t f dt - I (psi(a) - psi(a+b)) as the difference of two "
-    "terms ~200 times larger than it, from a density whose exponent (a-1) ln t + (b-1) "
-    "ln(1-t) - ln B ~ 1e4 carries an absolute round-off ~1e-12 (measured relative errors of "
-    "I_alpha, I_beta against mpmath: 6e-9, 1.4e-8), and d dW_k / d f_c = span dx_k + 1 then "
-    "cancels a further 2e4 times (span dx_k = -0.99995). The hook-load derivative dW_k/df_c - 1 "
-    "is still right to 3e-8 absolute, so the optimiser's gradients move by ~3e-8 relative. Fix: "
-    "integrate the centred scores, I_alpha = int_lo^x (ln t - (psi(a) - psi(a+b))) f(t) dt and "
-    "I_beta = int_lo^x (ln(1-t) - (psi(b) - psi(a+b))) f(t) dt (the tail below lo is below "
-    "1e-300): measured error then 1.1e-7 .. 1.3e-7 at sigma = 1 kN (from 3e-4 .. 7e-4) and "
-    "3e-9 .. 7e-8 at 5 kN (from 1.5e-7 .. 1.9e-7)"
-)
+#: The sample rule's d dW_k/d f_c once lost digits (two cancellations: I_alpha formed as
+#: int ln t f - I (psi(a) - psi(a+b)), terms ~200 times the result, then span dx + 1 ~ 5e-5);
+#: rules._dI now integrates the centred scores, and these cases check it (best errors
+#: 1.8e-9 .. 1.6e-8 at 5 kN and delta, 4e-8 .. 1e-7 at 1 kN, the FD's resolution there).
 
 
-@pytest.mark.parametrize("bit_force", [40e3, 80e3])
 @pytest.mark.parametrize(
-    "disp",
+    ("disp", "bit_force"),
     [
-        "sigma_5kN",
-        pytest.param(
-            "sigma_1kN", marks=pytest.mark.xfail(strict=True, reason=SAMPLE_FLOOR_REASON)
-        ),
-        "delta_0.005",
+        ("sigma_5kN", 40e3),
+        pytest.param("sigma_5kN", 80e3),
+        pytest.param("sigma_1kN", 40e3),
+        pytest.param("sigma_1kN", 80e3),
+        ("delta_0.005", 40e3),
+        pytest.param("delta_0.005", 80e3),
     ],
 )
 def test_sample_rule_derivatives(disp, bit_force):
     """d dW_k / d f_c of the sample rule (implicit differentiation of I(x_k; alpha, beta) =
-    u_k with common random numbers) against FD; its hook loads are the Beta law's quantiles of
-    the fixed uniforms and its weights 1/N (derivative 0). Measured at 80 kN (best error):
-    sigma 5 kN 1.4e-7 (model minimum 2.4e-7), delta 0.005 2.4e-8; sigma 1 kN 4.9e-4, see the
-    xfail."""
+    u_k with common random numbers) against FD, and its weights' derivative (0). Measured
+    (best error; model minimum): 40 kN, sigma 5 kN 4.7e-9 (1.2e-8), delta 0.005 7.7e-9
+    (1.2e-8). Before the centred-score quadrature (note above) these were above the model:
+    80 kN, sigma 5 kN 1.3e-7 (4.0e-8), delta 0.005 a floor at 1.6e-8, sigma 1 kN 6.7e-5
+    (40 kN) and 3.8e-4 (80 kN); with it every case is within the model."""
     kw = DISPERSIONS[disp]
     u = common_uniforms(1, 5)
 
@@ -452,14 +474,25 @@ def test_sample_rule_derivatives(disp, bit_force):
         return sample_scenarios(W1, W2, fc, u, **kw)
 
     sc = rule(bit_force)
-    law = HookLoadBeta(W1, W2, W2 - bit_force, _sigma(bit_force, kw))
-    np.testing.assert_allclose(sc.hook_loads, law.scipy.ppf(u), rtol=4 * EPS, atol=0)
-    assert np.all(sc.weights == 1 / u.size) and np.all(sc.d_weights == 0)
     sw = sweep(_rule_outputs(rule), [bit_force], 0, RULE_SCALE)
     assert_zero_derivative(sw, "weights", sc.d_weights, f"sample {disp} weights")
     st = analyse(sw, "deviations", sc.d_deviations, f"sample {disp} f_c={bit_force:.0f}")
     print(st.table())
-    check(st, RULE_RESOLUTION)
+    check(st, SAMPLE_RESOLUTION)
+
+
+@pytest.mark.parametrize("bit_force", [40e3, 80e3])
+@pytest.mark.parametrize("disp", list(DISPERSIONS))
+def test_sample_rule_is_the_hook_load_law(disp, bit_force):
+    """The sample rule's hook loads are the Beta law's quantiles of the fixed uniforms,
+    W_k = w_1 + (w_2 - w_1) F^-1(u_k; alpha, beta) (OPTIMIZATION.md), its weights 1/N."""
+    kw = DISPERSIONS[disp]
+    u = common_uniforms(1, 5)
+    sc = sample_scenarios(W1, W2, bit_force, u, **kw)
+    law = HookLoadBeta(W1, W2, W2 - bit_force, _sigma(bit_force, kw))
+    assert sc.w0 == W2 - bit_force
+    np.testing.assert_allclose(sc.hook_loads, law.scipy.ppf(u), rtol=4 * EPS, atol=0)
+    assert np.all(sc.weights == 1 / u.size) and np.all(sc.d_weights == 0)
 
 
 def test_common_uniforms_are_fixed():
@@ -483,7 +516,7 @@ DECISION_IDS = ("bit_force", "inlet_velocity", "rotary_speed")
 #: resolution per decision; for the flow, outputs that depend on it only through the dynamics
 #: (rop, the smooth severity and WOB, the objective, the stick-slip rows) are resolved to
 #: ~1e-5 (see P_RESOLUTION); the other ones are dominated by Q(U_in), f_c,cr(U_in), p(U_in)
-Z_RESOLUTION = (1e-6, 1e-4, 1e-6)
+Z_RESOLUTION = (1e-7, 1e-4, 1e-7)
 
 #: the formulations whose gradients are checked: every form of limit and a risk weight
 FORMULATIONS = {
@@ -509,17 +542,35 @@ FORMULATIONS = {
 }
 
 
-def short_study(rule: str):
+def short_study(rule: str, sigma: str | None = None):
     """The shipped study, shortened: 4 s runs with the window [2, 4] s and 3 scenarios."""
     data = tomllib.loads(STUDY_FILE.read_text(encoding="utf-8"))
-    data = copy.deepcopy(data)
     data["simulation"].update(t_end=f"{T_END} s", window_start=f"{T_A} s")
     data["scenarios"].update(rule=rule, n=3)
+    if sigma is not None:
+        data["uncertainty"] = {"sigma": sigma}
     study = load_study(data)
     assert study.dynamics_options() == short_options()
     assert study.limit("stick_slip").smoothing == TAU_W
     assert study.limit("buckling").smoothing == TAU_F
     return study
+
+
+def interior_aux(form: Formulation, ev) -> np.ndarray:
+    """Aux values with every u_k > 0: at aux_start (t = VaR, u_k = (g_k - t)+) the beta = 0.9
+    CVaR of 3 scenarios has t = max g_k and u = 0, so the CVaR row would not depend on z at all
+    and its gradient u . dw / ((1 - beta) max) would be checked only as 0 = 0."""
+    aux = form.aux_start(ev)
+    for lim in form.limits:
+        sl = form.aux_layout().get(lim.name)
+        if sl is None:
+            continue
+        g = ev.limit_values(lim.name)
+        t = g.min() - 0.5 * (g.max() - g.min()) - 0.01 * np.abs(g).max()
+        aux[sl.start] = t
+        aux[sl.start + 1 : sl.stop] = g - t
+    assert form.n_aux == 0 or np.any(aux != form.aux_start(ev))
+    return aux
 
 
 def _outputs(ev, forms: dict, aux: dict) -> dict[str, np.ndarray]:
@@ -546,22 +597,37 @@ def _gradients(ev, forms: dict, aux: dict) -> dict[str, np.ndarray]:
     return out
 
 
-@pytest.fixture(scope="module", params=["gauss", "sample", "nominal"])
+#: the evaluators: the robust problem (Gauss, 3 nodes, sigma 5 kN as shipped), the sample rule
+#: (3 draws) at sigma 1 kN, the seed's other value (where the sample rule's derivative defect
+#: was far above the FD resolution before the fix noted above test_sample_rule_derivatives),
+#: and the nominal problem
+EVALUATORS = ("gauss", "sample", "nominal")
+
+
+@pytest.fixture(scope="module", params=EVALUATORS)
 def evaluator_study(request, scenario):
     """The evaluator of the short study at its start point z0 = (80 kN, 1.5 m/s, 120 rpm): the
-    gradients of every output and the FD sweeps of every decision (aux fixed at the start)."""
+    gradients of every output and the FD sweeps of every decision (aux fixed, interior_aux).
+    """
     rule = "sample" if request.param == "sample" else "gauss"
-    study = short_study(rule)
+    study = short_study(rule, sigma="1 kN" if rule == "sample" else None)
     ev = ScenarioEvaluator.from_study(study, nominal=request.param == "nominal")
     z0 = study.start_point()
     e0 = ev.evaluate(z0, derivatives=True)
     K = e0.weights.size
     forms = {k: Formulation(n_scenarios=K, **v) for k, v in FORMULATIONS.items()}
-    aux = {k: f.aux_start(e0) for k, f in forms.items()}
+    aux = {k: interior_aux(f, e0) for k, f in forms.items()}
     grads = _gradients(e0, forms, aux)
 
     def f(z):
-        return _outputs(ev.evaluate(z, derivatives=False), forms, aux)
+        e = ev.evaluate(z, derivatives=False)
+        if e.gradients is None:
+            # Formulation.rows always computes the gradients too (the solvers only call it on
+            # evaluations with derivatives); the row values do not depend on them, so the
+            # derivative-free evaluations of the FD get placeholder zero gradients
+            zero = {n: np.zeros((e.weights.size, 3)) for n in SMOOTH}
+            e = dataclasses.replace(e, gradients=zero)
+        return _outputs(e, forms, aux)
 
     sweeps = [sweep(f, z0, j, Z_SCALE[j]) for j in range(3)]
     return SimpleNamespace(
@@ -574,7 +640,6 @@ def evaluator_study(request, scenario):
         aux=aux,
         grads=grads,
         sweeps=sweeps,
-        values=f(z0),
     )
 
 
@@ -597,7 +662,7 @@ def test_evaluator_matches_the_quantity_function(evaluator_study, scenario):
         assert np.all(sc.deviations == 0) and np.all(sc.d_deviations == 0)
     else:
         # the Beta reparameterisation moves the scenarios with f_c: d dW_k / d f_c is not zero
-        assert np.all(np.abs(sc.d_deviations) > 1e-4)
+        assert np.all(np.abs(sc.d_deviations) > 1e-6)
     # the evaluator's derivative-free Function gives the same values
     for k in range(K):
         q = np.array(es.ev.fun(np.array([*es.z0, sc.deviations[k]]))).ravel()
@@ -616,20 +681,26 @@ def _group(name: str) -> str:
 
 def _resolution(name: str, j: int) -> float:
     """Z_RESOLUTION, except for the flow derivative of the outputs that depend on the flow
-    through Q, f_c,cr or the pump pressure (buckling, hole cleaning, pump): 1e-6."""
+    through Q, f_c,cr or the pump pressure (buckling, hole cleaning, pump): 1e-8."""
     dynamic_only = name in SMOOTH or name.startswith("objective:") or "stick_slip" in name
-    return 1e-6 if j == 1 and not dynamic_only else Z_RESOLUTION[j]
+    return 1e-8 if j == 1 and not dynamic_only else Z_RESOLUTION[j]
 
 
-@pytest.mark.parametrize("group", ["quantities", "weights", "limits", "formulation"])
+GROUPS = ("quantities", "weights", "limits", "formulation")
+
+
+@pytest.mark.parametrize("group", GROUPS)
 @pytest.mark.parametrize("j", range(3), ids=DECISION_IDS)
-def test_evaluator_gradients_match_finite_differences(evaluator_study, j, group):
+def test_evaluator_gradients_match_finite_differences(request, evaluator_study, j, group):
     """Gradients w.r.t. z = (f_c, U_in, Omega) of the per-scenario values (chain rule through
     the Beta scenarios), the weights, the limit quantities (stick_slip, buckling, hole_cleaning,
     pump) and the formulations' objective and rows, against FD of the derivative-free
     evaluation (the aux variables fixed). Exactly zero derivatives (the pump w.r.t. f_c and
     Omega, the weights w.r.t. the flow and the speed, the sample rule's weights) must have
-    exactly zero FD. Measured tables: see the report of the tests (-s prints them)."""
+    exactly zero FD. Every table is printed (pytest -s). Measured model minima: f_c 2.5e-8,
+    Omega 2.3e-8, U_in 1.6e-5 (dynamics only) and 2.7e-9 (buckling, hole cleaning, pump);
+    best errors e.g. Gauss d rop/d f_c 1.7e-10, d severity_smooth/d Omega 8.7e-10 (stick-slip
+    limit), chance row d/d f_c 1.2e-10; every error within 3.1 times the model."""
     es = evaluator_study
     sw = es.sweeps[j]
     names = [n for n in es.grads if _group(n) == group]
@@ -705,7 +776,8 @@ def test_critical_bit_force_fit(critical):
     reported max_fit_error plus three standard deviations of the exact solve's round-off (the
     error at any flow is the fit's error against the smooth truth, which max_fit_error samples
     at the midpoints, plus the round-off of the exact solve there). Measured: max_fit_error
-    3.1e-9 N, errors <= 2.4e-9 N, round-off 1.2e-9 N (of f_c,cr = 1.03e5 N)."""
+    3.1e-9 N, errors <= 2.4e-9 N, round-off 0.9e-9 N (of f_c,cr = 1.03e5 N): the fit is exact
+    to the solver's round-off (f_c,cr is nearly linear in U^2)."""
     c = critical
     fit = np.array([c.crit(u) for u in c.us])
     err = np.abs(fit - c.exact)
@@ -723,9 +795,10 @@ def test_critical_bit_force_fit(critical):
 @pytest.mark.parametrize("u", [0.5, 1.5, 3.0])
 def test_critical_bit_force_derivative(critical, u):
     """derivative(u) against FD of the fit itself (the chain rule d/dU p(U^2) = 2 U p'(U^2)),
-    with the step study, and against central FD of the exact eigen-solves at h = 0.1 m/s:
-    fd_h(exact) - derivative = [fd_h(exact) - fd_h(fit)] + [fd_h(fit) - fit'], the first
-    bounded by (max_fit_error + 3 sigma) / h (test above), the second computed."""
+    with the step study; and the fit's derivative against the exact one: the same central FD
+    at h = 0.1 m/s of the fit and of the exact eigen-solves, fd_h(fit) - fd_h(exact) = the mean
+    of fit' - f_c,cr' over [u - h, u + h], is within (max_fit_error + 3 sigma) / h (the fit's
+    error bound at u +- h, test above; measured 3e-9 against 5.8e-8 N s/m, of 35 .. 209)."""
     c = critical
 
     def f(x):
@@ -739,8 +812,8 @@ def test_critical_bit_force_derivative(critical, u):
     fd_exact = (c.exact_fn(u + h) - c.exact_fn(u - h)) / (2 * h)
     fd_fit = (c.crit(u + h) - c.crit(u - h)) / (2 * h)
     sigma = _noise_of_exact(c.us, c.exact)
-    bound = (c.crit.max_fit_error + 3 * sigma) / h + abs(fd_fit - d) + 1e-12 * abs(d)
-    assert abs(fd_exact - d) <= bound, (fd_exact, d, bound)
+    bound = (c.crit.max_fit_error + 3 * sigma) / h
+    assert abs(fd_fit - fd_exact) <= bound, (fd_fit, fd_exact, bound)
     assert d < 0  # more flow, less critical force
     assert c.crit.derivative(0.0) == 0.0  # a function of U^2
 
@@ -749,9 +822,7 @@ def test_evaluator_critical_bit_force_is_the_fit(evaluator_study, critical):
     es = evaluator_study
     u = float(es.z0[1])
     assert es.e0.critical_bit_force == pytest.approx(critical.crit(u), rel=1e-14)
-    assert es.e0.critical_bit_force_grad == pytest.approx(
-        critical.crit.derivative(u), rel=1e-12
-    )
+    assert es.e0.critical_bit_force_grad == pytest.approx(critical.crit.derivative(u), rel=1e-12)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -794,15 +865,17 @@ def test_smooth_max_is_an_upper_bound(scenario, setpoint):
 
 
 def test_smooth_max_bound_on_evaluator_scenarios(evaluator_study):
+    """The bounds on the evaluator's scenarios, and its exact limit quantities are the exact
+    (not the smooth) ones."""
     es = evaluator_study
     v = es.e0.values
     n = int(round((T_END - T_A) / short_options().dt)) + 1
     omega = float(es.z0[2])
     assert np.all(v["severity_smooth"] >= v["severity"])
     assert np.all(v["wob_max_smooth"] >= v["wob_max"])
-    assert np.all((v["severity_smooth"] - v["severity"]) * omega <= TAU_W * math.log(n) * 1.0001)
-    assert np.all(v["wob_max_smooth"] - v["wob_max"] <= TAU_F * math.log(n) * 1.0001)
-    # the exact limits are the exact quantities
+    sev = (v["severity_smooth"] - v["severity"]) * omega / (TAU_W * math.log(n))
+    wob = (v["wob_max_smooth"] - v["wob_max"]) / (TAU_F * math.log(n))
+    assert np.all(sev <= 1 + 1e-12) and np.all(wob <= 1 + 1e-12), (sev, wob)
     np.testing.assert_array_equal(es.e0.limit_values("stick_slip", exact=True), v["severity"])
     np.testing.assert_array_equal(
         es.e0.limit_values("buckling", exact=True), v["wob_max"] / es.e0.critical_bit_force

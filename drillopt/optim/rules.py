@@ -16,9 +16,9 @@ Both rules return the derivatives d dW_k / d f_c and d w_k / d f_c (OPTIMIZATION
   from the study seed, x_k = I^-1(u_k; alpha, beta) (the regularised incomplete beta function),
   W_k = w_1 + (w_2 - w_1) x_k, weights 1/N. dx_k/df_c by implicit differentiation of
   I(x_k; alpha, beta) = u_k: dx = -(I_alpha d alpha + I_beta d beta) / f(x_k), with
-  I_alpha = int_0^x ln t f(t) dt - I (psi(alpha) - psi(alpha + beta)) and
-  I_beta = int_0^x ln(1 - t) f(t) dt - I (psi(beta) - psi(alpha + beta)) (f the Beta density),
-  the integrals by adaptive quadrature over the support of f (relative accuracy ~1e-12).
+  I_alpha = int_0^x (ln t - psi(alpha) + psi(alpha + beta)) f(t) dt and
+  I_beta = int_0^x (ln(1 - t) - psi(beta) + psi(alpha + beta)) f(t) dt (f the Beta density;
+  the centred scores avoid a cancellation), by adaptive quadrature over the support of f.
 """
 
 from __future__ import annotations
@@ -190,8 +190,16 @@ def common_uniforms(seed: int, n: int) -> np.ndarray:
 
 
 def _dI(x: float, a: float, b: float) -> tuple[float, float, float]:
-    """I(x; a, b), dI/da, dI/db of the regularised incomplete beta function."""
+    """I(x; a, b), dI/da, dI/db of the regularised incomplete beta function.
+
+    dI/da = int_0^x (ln t - psi(a) + psi(a + b)) f(t) dt, dI/db likewise with ln(1 - t) and
+    psi(b): the scores are centred inside the integral (their mean under f is zero), which is
+    the same in exact arithmetic as int ln t f - I (psi(a) - psi(a + b)) but does not subtract
+    two terms hundreds of times larger than the result (alpha ~ 1e4 for sigma = 1 kN).
+    """
     lb = special.betaln(a, b)
+    psi_ab = special.digamma(a + b)
+    ca_, cb_ = special.digamma(a) - psi_ab, special.digamma(b) - psi_ab
 
     def f(t):
         return np.exp((a - 1.0) * np.log(t) + (b - 1.0) * np.log1p(-t) - lb)
@@ -205,15 +213,13 @@ def _dI(x: float, a: float, b: float) -> tuple[float, float, float]:
         ia = ib = 0.0
     else:
         pts = [p for p in (m - 5 * s, m, m + 5 * s) if lo < p < hi]
-        ia = integrate.quad(lambda t: np.log(t) * f(t), lo, hi, points=pts or None, **opts)[0]
-        ib = integrate.quad(lambda t: np.log1p(-t) * f(t), lo, hi, points=pts or None, **opts)[0]
-    I_ = special.betainc(a, b, x)
-    psi_ab = special.digamma(a + b)
-    return (
-        float(I_),
-        float(ia - I_ * (special.digamma(a) - psi_ab)),
-        float(ib - I_ * (special.digamma(b) - psi_ab)),
-    )
+        ia = integrate.quad(lambda t: (np.log(t) - ca_) * f(t), lo, hi, points=pts or None, **opts)[
+            0
+        ]
+        ib = integrate.quad(
+            lambda t: (np.log1p(-t) - cb_) * f(t), lo, hi, points=pts or None, **opts
+        )[0]
+    return float(special.betainc(a, b, x)), float(ia), float(ib)
 
 
 def sample_scenarios(
