@@ -663,10 +663,13 @@ def test_evaluator_matches_the_quantity_function(evaluator_study, scenario):
     else:
         # the Beta reparameterisation moves the scenarios with f_c: d dW_k / d f_c is not zero
         assert np.all(np.abs(sc.d_deviations) > 1e-6)
-    # the evaluator's derivative-free Function gives the same values
+    # the evaluator's derivative-free Function (mapped over the K scenarios) gives the same
+    # values, column by column
+    P = np.vstack([np.repeat(np.asarray(es.z0, float)[:, None], K, axis=1), sc.deviations])
+    Q = np.array(es.ev.fun(P))
+    assert Q.shape == (len(QUANTITIES), K)
     for k in range(K):
-        q = np.array(es.ev.fun(np.array([*es.z0, sc.deviations[k]]))).ravel()
-        np.testing.assert_array_equal(q, np.array([e0.values[n][k] for n in QUANTITIES]))
+        np.testing.assert_array_equal(Q[:, k], np.array([e0.values[n][k] for n in QUANTITIES]))
 
 
 def _group(name: str) -> str:

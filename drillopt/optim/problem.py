@@ -3,8 +3,8 @@
 Decision z = (f_c, U_in, Omega) in SI (the order of the model's parameter vector); the solvers
 work on s = (z - lower) / (upper - lower) in [0, 1]^3. At z, :class:`ScenarioEvaluator` builds the
 scenarios of the study's rule (:mod:`drillopt.optim.rules`; one scenario dW = 0 for the nominal
-problem), runs each through the compiled quantity Function and its AD Jacobian
-(:mod:`drillopt.optim.quantities`) and returns an :class:`Evaluation`: per-scenario values and
+problem), runs them through the compiled quantity Function and its AD Jacobian mapped over
+the scenarios (CasADi ``map``, one call per evaluation; :mod:`drillopt.optim.quantities`) and returns an :class:`Evaluation`: per-scenario values and
 their gradients w.r.t. z, by the chain rule through p_k = (f_c, U_in, Omega, dW_k(f_c)), and the
 weights with their gradients.
 
@@ -221,15 +221,17 @@ class ScenarioEvaluator:
         tau_f = sm["buckling"].smoothing or 100.0
         fun = quantity_function(rs, sym, win, tau_w, tau_f)
         jac = jacobian_function(fun)
-        fun_c = compiled(fun, compiler).function
-        jac_c = compiled(jac, compiler).function
-        crit = CriticalBitForce(model, float(study.inlet_velocity.upper) * 1.05)
-        fl1 = fluid_state(case, model.fe.mesh, 1.0)
         rule = (
             (lambda fc: nominal_scenarios(fc, case.hook_load.maximum))
             if nominal
             else (scenario_rule(study))
         )
+        # the scenarios' Functions mapped over the rule's K scenarios (one call per evaluation)
+        K = rule(float(study.start_point()[0])).weights.size
+        fun_c = compiled(fun.map(K), compiler).function
+        jac_c = compiled(jac.map(K), compiler).function
+        crit = CriticalBitForce(model, float(study.inlet_velocity.upper) * 1.05)
+        fl1 = fluid_state(case, model.fe.mesh, 1.0)
         return cls(
             study=study,
             nominal=nominal,
@@ -251,29 +253,28 @@ class ScenarioEvaluator:
         key = (tuple(z.tolist()), bool(derivatives))
         if key in self.cache:
             return self.cache[key]
-        if derivatives and (tuple(z.tolist()), False) in self.cache:
-            pass
         t0 = time.perf_counter()
         sc = self.rule(float(z[0]))
         K = sc.weights.size
-        vals = np.empty((K, len(QUANTITIES)))
+        P = np.empty((4, K))
+        P[:3] = z[:, None]
+        P[3] = sc.deviations
         grads = {n: np.empty((K, 3)) for n in ("rop", "severity_smooth", "wob_max_smooth")}
         idx = {n: QUANTITIES.index(n) for n in grads}
-        for k in range(K):
-            p = np.array([z[0], z[1], z[2], sc.deviations[k]])
-            if derivatives:
-                q, dq = self.jac(p)
-                q = np.array(q).ravel()
-                dq = np.array(dq)
-                self.gradient_simulations += 1
+        if derivatives:
+            q, dq = self.jac(P)
+            dq = np.array(dq)  # (len(QUANTITIES), 4 K): scenario k in columns 4k .. 4k + 3
+            self.gradient_simulations += K
+            for k in range(K):
+                blk = dq[:, 4 * k : 4 * k + 4]
                 for n, i in idx.items():
-                    g = dq[i, :3].copy()
-                    g[0] += dq[i, 3] * sc.d_deviations[k]  # dW_k depends on f_c
+                    g = blk[i, :3].copy()
+                    g[0] += blk[i, 3] * sc.d_deviations[k]  # dW_k depends on f_c
                     grads[n][k] = g
-            else:
-                q = np.array(self.fun(p)).ravel()
-                self.simulations += 1
-            vals[k] = q
+        else:
+            q = self.fun(P)
+            self.simulations += K
+        vals = np.array(q).T  # (K, len(QUANTITIES))
         u = float(z[1])
         ev = Evaluation(
             z=z,
