@@ -71,7 +71,13 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     say = _say(args.quiet)
     nominal = bool(args.nominal)
     say(f"building and compiling the {'nominal' if nominal else 'robust'} problem of {study.name}")
-    res, _ = optimize(study, nominal=nominal, solver=args.solver, verbose=args.verbose)
+    res, _ = optimize(
+        study,
+        nominal=nominal,
+        solver=args.solver,
+        verbose=args.verbose,
+        compiler=None if args.no_compile else "auto",
+    )
     data = _clean(res.to_dict())
     if args.out:
         with open(args.out, "w") as fh:
@@ -158,6 +164,7 @@ def add_parsers(sub) -> None:
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--out", metavar="FILE", help="write the result as JSON")
     o.add_argument("--verbose", action="store_true", help="solver output")
+    o.add_argument("--no-compile", action="store_true", help="CasADi virtual machine")
     o.add_argument("--quiet", action="store_true", help="no progress on stderr")
     o.set_defaults(func=cmd_optimize)
 
@@ -171,6 +178,7 @@ def add_parsers(sub) -> None:
     c.add_argument("--solver", choices=("ipopt", "scp"), default="ipopt")
     c.add_argument("--workers", type=int, help="worker processes of the Monte Carlo sets")
     c.add_argument("--no-grid", action="store_true", help="skip the verification grid")
+    c.add_argument("--no-compile", action="store_true", help="CasADi virtual machine")
     c.add_argument("--plot-dir", metavar="DIR", help="histograms, map, solver convergence")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.add_argument("--out", metavar="FILE", help="write the comparison as JSON")

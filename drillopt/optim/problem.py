@@ -4,9 +4,9 @@ Decision z = (f_c, U_in, Omega) in SI (the order of the model's parameter vector
 work on s = (z - lower) / (upper - lower) in [0, 1]^3. At z, :class:`ScenarioEvaluator` builds the
 scenarios of the study's rule (:mod:`drillopt.optim.rules`; one scenario dW = 0 for the nominal
 problem), runs them through the compiled quantity Function and its AD Jacobian mapped over
-the scenarios (CasADi ``map``, one call per evaluation; :mod:`drillopt.optim.quantities`) and returns an :class:`Evaluation`: per-scenario values and
-their gradients w.r.t. z, by the chain rule through p_k = (f_c, U_in, Omega, dW_k(f_c)), and the
-weights with their gradients.
+the scenarios (CasADi ``map``, one call per evaluation; :mod:`drillopt.optim.quantities`) and
+returns an :class:`Evaluation`: per-scenario values and their gradients w.r.t. z, by the chain
+rule through p_k = (f_c, U_in, Omega, dW_k(f_c)), and the weights with their gradients.
 
 The per-scenario limit quantities g_k (OPTIMIZATION.md "Limits"):
 

@@ -179,6 +179,7 @@ def out_of_sample(
     workers: int | None = None,
     executor: str = "processes",
     crit=None,
+    compiler: str | None = "auto",
 ) -> dict[str, Any]:
     """The setpoint z on a fresh Monte Carlo set (module docstring); plain data."""
     from drillopt.montecarlo import MonteCarloStudy, run_montecarlo
@@ -200,7 +201,7 @@ def out_of_sample(
         window=study.window,
     )
     t0 = time.perf_counter()
-    res = run_montecarlo(mc, None, executor=executor, workers=workers)
+    res = run_montecarlo(mc, None, executor=executor, workers=workers, compiler=compiler)
     met = res.metrics()
     ok = res.ok
     rop = met["mean_rop_m_per_s"][ok]
@@ -257,6 +258,7 @@ def compare(
     workers: int | None = None,
     verify: bool = True,
     log=None,
+    compiler: str | None = "auto",
 ) -> dict[str, Any]:
     """Nominal and robust setpoints, out of sample and on the verification grid (plain data)."""
 
@@ -270,7 +272,7 @@ def compare(
     evaluators = {}
     for name, nominal in (("nominal", True), ("robust", False)):
         say(f"solving the {name} problem with {solver}...")
-        res, ev = optimize(study, nominal=nominal, solver=solver)
+        res, ev = optimize(study, nominal=nominal, solver=solver, compiler=compiler)
         results[name], evaluators[name] = res, ev
         say(
             f"  {res.status} after {res.iterations} iterations, {res.wall_time_s:.0f} s: "
@@ -280,7 +282,7 @@ def compare(
     crit = evaluators["robust"].crit
     for name, res in results.items():
         say(f"out-of-sample Monte Carlo of the {name} setpoint...")
-        oos = out_of_sample(study, res.z, workers=workers, crit=crit)
+        oos = out_of_sample(study, res.z, workers=workers, crit=crit, compiler=compiler)
         out[name] = {
             **res.report["setpoint"],
             "expected_rop_m_per_s": oos["expected_rop_m_per_s"],
