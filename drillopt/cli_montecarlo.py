@@ -249,22 +249,14 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if args.json:
+        from drillopt.cli_optim import _clean  # NaN/inf -> null, arrays -> lists
+
         print(json.dumps(_clean(report), indent=2, allow_nan=False))
     else:
         print(_text_report(report))
         if args.plot_dir:
             print(f"figures written to {args.plot_dir}")
     return 0
-
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def add_parser(sub) -> None:

@@ -78,15 +78,16 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         verbose=args.verbose,
         compiler=None if args.no_compile else "auto",
     )
-    data = _clean(res.to_dict())
+    _emit(_clean(res.to_dict()), args, lambda: _solve_text(res))
+    return 0 if res.success else 1
+
+
+def _emit(data: dict, args: argparse.Namespace, text) -> None:
+    """Write ``data`` to --out, print it with --json, else print ``text()``."""
     if args.out:
         with open(args.out, "w") as fh:
             json.dump(data, fh, indent=2)
-    if args.json:
-        print(json.dumps(data, indent=2))
-    else:
-        print(_solve_text(res))
-    return 0 if res.success else 1
+    print(json.dumps(data, indent=2) if args.json else text())
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -94,19 +95,19 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     study = _load(args.study)
     say = _say(args.quiet)
-    cmp = compare(study, solver=args.solver, workers=args.workers, verify=not args.no_grid, log=say)
+    cmp = compare(
+        study,
+        solver=args.solver,
+        workers=args.workers,
+        verify=not args.no_grid,
+        log=say,
+        compiler=None if args.no_compile else "auto",
+    )
     if args.plot_dir:
         from drillopt.optim.plots import write_figures
 
         cmp["plots"] = [str(p) for p in write_figures(cmp, args.plot_dir, study)]
-    data = _clean(cmp)
-    if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(data, fh, indent=2)
-    if args.json:
-        print(json.dumps(data, indent=2))
-    else:
-        print(compare_table(cmp))
+    _emit(_clean(cmp), args, lambda: compare_table(cmp))
     ok = cmp["nominal"]["solver_success"] and cmp["robust"]["solver_success"]
     return 0 if ok else 1
 

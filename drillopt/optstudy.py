@@ -86,7 +86,18 @@ else:  # pragma: no cover - exercised on python 3.10 only
     import tomli as tomllib
 
 from drillopt.case import Case
-from drillopt.caseio import CaseError, builtin_cases, case_to_dict, dumps_toml, load_case
+from drillopt.caseio import (  # the case files' message helpers, shared
+    _ABSENT,
+    CaseError,
+    _fmt,
+    _in_bounds,
+    _join,
+    _show,
+    builtin_cases,
+    case_to_dict,
+    dumps_toml,
+    load_case,
+)
 from drillopt.dynamics.system import PARAMETERS, DynamicsOptions
 from drillopt.uncertainty import HookLoadBeta, max_sigma
 from drillopt.units import UnitError, describe_dimension, parse_quantity, to_unit
@@ -685,30 +696,6 @@ _BOUND_FIELDS = ("lower", "upper", "start")
 # --------------------------------------------------------------------------------------------
 
 
-class _Absent:
-    """Marker of an optional value that is not given."""
-
-    def __repr__(self) -> str:
-        return "<absent>"
-
-
-_ABSENT = _Absent()
-
-
-def _show(value: Any) -> str:
-    """``repr`` of a bad value, shortened for long tables."""
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-def _join(path: str, key: str) -> str:
-    return f"{path}.{key}" if path else key
-
-
-def _fmt(value: float) -> str:
-    return f"{value:.8g}"
-
-
 def _kn(value: float) -> str:
     return f"{value / 1e3:.8g} kN"
 
@@ -734,12 +721,6 @@ def _bound_text(f: _Field) -> str:
     if f.upper is not None:
         parts.append(f"{'<' if f.upper_open else '<='} {f.upper:g}{unit}")
     return f"{word} {' and '.join(parts)}" if parts else word
-
-
-def _in_bounds(f: _Field, x: float) -> bool:
-    if f.lower is not None and (x <= f.lower if f.lower_open else x < f.lower):
-        return False
-    return not (f.upper is not None and (x >= f.upper if f.upper_open else x > f.upper))
 
 
 def _choices_text(choices: tuple[str, ...]) -> str:

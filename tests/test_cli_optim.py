@@ -61,6 +61,8 @@ def test_optimize_nominal_json(study_file, capsys, tmp_path):
     assert rep["setpoint"]["wob_kn"] == pytest.approx(100.0, rel=1e-6)
     assert rep["setpoint"]["rpm"] == pytest.approx(200.0, rel=1e-6)
     assert all(v["satisfied"] for v in rep["limits"].values())
+    # --no-compile: nothing was compiled into the (test's own) code cache
+    assert not list((tmp_path / "codegen").glob("*/*.so"))
 
 
 def test_compare_json_and_plots(study_file, capsys, tmp_path):
@@ -99,6 +101,8 @@ def test_compare_json_and_plots(study_file, capsys, tmp_path):
     assert data["verification"]["any_grid_point_beats_optimum"] is False
     for png in ("histograms.png", "convergence.png", "map.png"):
         assert (plots / png).read_bytes()[:8] == PNG
+    # --no-compile reaches the solves and the Monte Carlo sets: nothing compiled
+    assert not list((tmp_path / "codegen").glob("*/*.so"))
 
 
 def test_optimize_bad_study(tmp_path, capsys):

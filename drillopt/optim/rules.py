@@ -31,6 +31,10 @@ import numpy as np
 from scipy import integrate, special
 from scipy.linalg import eigh_tridiagonal
 
+# MODEL.md section 8: alpha, beta of (w1, w2, w0, sigma); arithmetic only, so it also builds
+# the CasADi expressions differentiated here
+from drillopt.uncertainty import _alpha_beta
+
 
 @dataclass
 class ScenarioSet:
@@ -58,17 +62,6 @@ class ScenarioSet:
     @property
     def hook_loads(self) -> np.ndarray:
         return self.w0 + self.deviations
-
-
-def _alpha_beta_sx(w1: float, w2: float, w0, sigma):
-    # MODEL.md section 8 (seed eqs. 24-37), as in drillopt.uncertainty
-    span = w2 - w1
-    x = (w0 - w1) / span
-    y = (w2 - w0) / span
-    delta_x = sigma / (w0 - w1)
-    alpha = y / delta_x**2 - x
-    beta = alpha * ((w2 - w0) / (w0 - w1))
-    return alpha, beta
 
 
 def _jacobi_entries(alpha, beta, n: int):
@@ -105,7 +98,7 @@ def _gauss_entry_function(w1: float, w2: float, n: int, delta: bool) -> ca.Funct
     s = ca.SX.sym("s")
     w0 = w2 - fc
     sigma = s * w0 if delta else s
-    alpha, beta = _alpha_beta_sx(w1, w2, w0, sigma)
+    alpha, beta = _alpha_beta(w1, w2, w0, sigma)
     diag, off = _jacobi_entries(alpha, beta, n)
     d = ca.vertcat(*diag)
     o = ca.vertcat(*off) if off else ca.SX(0, 1)
@@ -236,7 +229,7 @@ def sample_scenarios(
     fc = ca.SX.sym("f_c")
     w0s = w2 - fc
     sig_s = sigma if sigma is not None else delta * w0s
-    a_s, b_s = _alpha_beta_sx(w1, w2, w0s, sig_s)
+    a_s, b_s = _alpha_beta(w1, w2, w0s, sig_s)
     ab = ca.Function("ab", [fc], [a_s, b_s, ca.jacobian(a_s, fc), ca.jacobian(b_s, fc)])
     a, b, da, db = (float(v) for v in ab(bit_force))
     u = np.asarray(uniforms, float)
