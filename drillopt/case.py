@@ -233,6 +233,24 @@ class Excitation:
 
 
 @dataclass(frozen=True)
+class ModelOptions:
+    """Which forces of the model are on (MODEL.md section 7).
+
+    Attributes
+    ----------
+    nonlinear_forces : bool
+        Switch on the full nonlinear forces f_ke and f_se (off by default, as in the seed's
+        results; :mod:`drillopt.fe.nonlinear`).
+    kinematics : str
+        "consistent" (default) or "seed": the displacement field and angular velocity the
+        nonlinear forces are derived from (see :mod:`drillopt.fe.nonlinear`).
+    """
+
+    nonlinear_forces: bool = False
+    kinematics: str = "consistent"
+
+
+@dataclass(frozen=True)
 class Basis:
     """How many normal modes of each type the reduced basis keeps (MODEL.md section 7)."""
 
@@ -254,6 +272,8 @@ class Case:
         From the top to the bit.
     borehole, fluid, bit_rock, contact, damping, operating_point, hook_load, basis, excitation
         See the respective classes.
+    model : ModelOptions
+        Which forces are on (the ``[model]`` table of a case file).
     stabilizers : tuple of Stabilizer
         Each must sit on a node of the mesh.
     gravity : float
@@ -273,6 +293,7 @@ class Case:
     hook_load: HookLoadSupport
     basis: Basis = field(default_factory=Basis)
     excitation: Excitation = field(default_factory=Excitation)
+    model: ModelOptions = field(default_factory=ModelOptions)
     stabilizers: tuple[Stabilizer, ...] = ()
     gravity: float = 9.81
     description: str = ""

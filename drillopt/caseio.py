@@ -44,6 +44,7 @@ from drillopt.case import (
     Fluid,
     HookLoadSupport,
     Material,
+    ModelOptions,
     OperatingPoint,
     Section,
     Stabilizer,
@@ -89,7 +90,8 @@ class _Field:
     """One leaf field of the case schema.
 
     ``kind`` is ``"quantity"`` (string with a unit, converted to ``dimension``), ``"number"``
-    (plain number), ``"integer"`` or ``"text"``. ``default`` is a raw (file) value used when
+    (plain number), ``"integer"``, ``"boolean"`` or ``"text"`` (``choices``: the allowed values
+    of an integer or text field). ``default`` is a raw (file) value used when
     the field is optional and absent; ``required=False`` with ``default=None`` means absent is
     allowed and reported as ``_ABSENT``.
     """
@@ -101,7 +103,7 @@ class _Field:
     lower_open: bool = True
     upper: float | None = None
     upper_open: bool = True
-    choices: tuple[int, ...] = ()
+    choices: tuple = ()
     required: bool = True
     default: Any = None
     note: str = ""
@@ -205,6 +207,17 @@ _EXCITATION: dict[str, _Field] = {
     "eccentricity": _q("m", "0.005 m", required=False, default="0 m", **_NON_NEGATIVE),
 }
 
+_MODEL: dict[str, _Field] = {
+    "nonlinear_forces": _Field("boolean", example="true", required=False, default=False),
+    "kinematics": _Field(
+        "text",
+        example="consistent",
+        choices=("consistent", "seed"),
+        required=False,
+        default="consistent",
+    ),
+}
+
 _TOP: dict[str, _Field] = {
     "name": _Field("text", example="ritto2009"),
     "description": _Field("text", example="...", required=False, default=""),
@@ -222,6 +235,7 @@ _TOP_TABLES: dict[str, bool] = {
     "hook_load": True,
     "basis": False,
     "excitation": False,
+    "model": False,
 }
 _TOP_ARRAYS: dict[str, bool] = {"sections": True, "stabilizers": False}
 
@@ -275,6 +289,11 @@ def _example_text(f: _Field) -> str:
     return repr(f.example) if f.kind in ("quantity", "text") else f.example
 
 
+def _choices_text(choices: tuple) -> str:
+    shown = [repr(c) if isinstance(c, str) else str(c) for c in choices]
+    return ", ".join(shown[:-1]) + f" or {shown[-1]}"
+
+
 def _what(f: _Field) -> str:
     """What a field holds, for the message of a missing field."""
     if f.kind == "quantity":
@@ -283,6 +302,8 @@ def _what(f: _Field) -> str:
         what = "a plain number"
     elif f.kind == "integer":
         what = "an integer"
+    elif f.kind == "boolean":
+        what = "true or false"
     else:
         what = "a string"
     return f"{what}, for example {_example_text(f)}"
@@ -350,6 +371,14 @@ class _Checker:
             if not isinstance(raw, str):
                 self.add(path, _show(raw), f"a string, for example {_example_text(f)}")
                 return None
+            if f.choices and raw not in f.choices:
+                self.add(path, _show(raw), f"one of {_choices_text(f.choices)}")
+                return None
+            return raw
+        if f.kind == "boolean":
+            if not isinstance(raw, bool):
+                self.add(path, _show(raw), "true or false (no quotes)")
+                return None
             return raw
         if f.kind == "integer":
             if isinstance(raw, bool) or not isinstance(raw, int):
@@ -359,8 +388,7 @@ class _Checker:
                 )
                 return None
             if f.choices and raw not in f.choices:
-                choices = ", ".join(str(c) for c in f.choices[:-1]) + f" or {f.choices[-1]}"
-                self.add(path, _show(raw), f"one of {choices}")
+                self.add(path, _show(raw), f"one of {_choices_text(f.choices)}")
                 return None
             if not _in_bounds(f, raw):
                 self.add(path, _show(raw), _bound_text(f))
@@ -618,6 +646,7 @@ def _build(data: Any, source: str) -> Case:
     excitation = (
         simple("excitation", _EXCITATION, Excitation) if "excitation" in top else Excitation()
     )
+    model = simple("model", _MODEL, ModelOptions) if "model" in top else ModelOptions()
 
     if ck.problems:
         raise CaseError(ck.problems, source)
@@ -636,6 +665,7 @@ def _build(data: Any, source: str) -> Case:
         hook_load=hook_load,
         basis=basis,
         excitation=excitation,
+        model=model,
     )
 
 
@@ -740,6 +770,8 @@ def _leaves(obj: Any, spec: dict[str, _Field], skip: tuple[str, ...] = ()) -> di
             out[name] = float(value)
         elif f.kind == "integer":
             out[name] = int(value)
+        elif f.kind == "boolean":
+            out[name] = bool(value)
         else:
             out[name] = str(value)
     return out
@@ -789,6 +821,8 @@ def case_to_dict(case: Case) -> dict[str, Any]:
     out["basis"] = {f.name: int(getattr(case.basis, f.name)) for f in dataclasses.fields(Basis)}
     if case.excitation != Excitation():
         out["excitation"] = _leaves(case.excitation, _EXCITATION)
+    if case.model != ModelOptions():
+        out["model"] = _leaves(case.model, _MODEL)
     return out
 
 

@@ -245,6 +245,8 @@ class ReducedModel:
         (shape (n_modes,)), "lateral_v", "lateral_w" (shape (n_nodes, n_modes)).
     node_x : numpy.ndarray
         Node positions (m).
+    shear : bool
+        Whether the FE model had Timoshenko (True) or Euler-Bernoulli shape functions.
     """
 
     frequencies_hz: np.ndarray
@@ -265,6 +267,7 @@ class ReducedModel:
     rayleigh_stiffness: float
     dof_rows: dict[str, np.ndarray] = field(repr=False)
     node_x: np.ndarray = field(repr=False)
+    shear: bool = True
 
     @property
     def n_modes(self) -> int:
@@ -374,6 +377,7 @@ def reduce(
         rayleigh_stiffness=case.damping.rayleigh_stiffness,
         dof_rows=rows,
         node_x=mesh.x.copy(),
+        shear=bool(fe.shear),
     )
 
 

@@ -10,8 +10,9 @@ step solves [S, -b; b^T, 0] [a; lambda] = [f - C v~ - K q~; (Omega t_{n+1} - b^T
 the inverse of the bordered matrix depends only on the setpoints and is formed once per run
 (:func:`setup_function`). The nonlinear force is corrected iteratively (predictor: a = a_n):
 
-- "fixed-point": a <- a_lin + P f(q(a), v(a));
-- "newton" (default): the contact forces by fixed point, and the bit-rock law, the stiff force
+- "fixed-point": a <- a_lin + P f(q(a), v(a), a);
+- "newton" (default): the contact forces (and the full nonlinear forces f_ke + f_se when they
+  are on; f_ke depends on a) by fixed point, and the bit-rock law, the stiff force
   (its axial damping 1 / (a2 Z^2) is at least 1.8e7 N s/m), by a Newton step on the bit's axial
   and rotational speeds y = B v with the exact 2 x 2 Jacobian: the equation y = y_lin + G F(y),
   G = gamma h B P B^T, is solved as if the rest were frozen.
@@ -34,6 +35,7 @@ import numpy as np
 
 from drillopt.dynamics.forces import bit_rock, contact, steady_rop
 from drillopt.dynamics.system import ReducedSystem
+from drillopt.fe.nonlinear import NonlinearFunctions, nonlinear_functions
 
 BETA = 0.25
 GAMMA = 0.5
@@ -58,12 +60,15 @@ class SymbolicSystem:
         (x, t1, p, *CONSTANTS) -> (x1, lambda, iterations, converged).
     forces : casadi.Function
         (q, v, t, p) -> generalized nonlinear force (bit, contact, hook, unbalance).
+    nonlinear : NonlinearFunctions or None
+        The full nonlinear forces f_ke + f_se and their energies, when they are on.
     """
 
     setup: ca.Function
     step: ca.Function
     forces: ca.Function
     n: int
+    nonlinear: NonlinearFunctions | None = None
 
     def rollout(self, n_steps: int) -> ca.Function:
         """(x0, t0, p, *CONSTANTS) -> (X, lambda, iterations, converged) for n_steps.
@@ -160,9 +165,9 @@ def _unbalance_force(rs: ReducedSystem, t, omega):
 
 
 def _perturbation_direction(rs: ReducedSystem) -> np.ndarray:
-    """Modal velocity of the "steady" start's perturbation: the first torsional mode with the
-    rigid torsional mode subtracted so that the top speed is unchanged (b^T d = 0, the imposed
-    rotation holds from t = 0), scaled to a unit bit speed."""
+    """Modal direction of the "steady" start's perturbation and of the initial twist: the first
+    torsional mode with the rigid torsional mode subtracted so that the top is unchanged
+    (b^T d = 0, the imposed rotation holds from t = 0), scaled to a unit value at the bit."""
     rows = rs.rows
     d = np.zeros(rs.n)
     d[rs.first_torsional] = 1.0
@@ -173,8 +178,13 @@ def _perturbation_direction(rs: ReducedSystem) -> np.ndarray:
     return d / float(rows["bit_torsion"] @ d)
 
 
-def _initial_state(rs: ReducedSystem, p, M, C, K):
-    """x0 = (q0, v0, a0) for the start of ``rs.options`` (MODEL.md section 6)."""
+def _initial_state(rs: ReducedSystem, p, M, C, K, nl: NonlinearFunctions | None = None):
+    """x0 = (q0, v0, a0) for the start of ``rs.options`` (MODEL.md section 6).
+
+    With the full nonlinear forces ``nl``, a0 includes them; f_ke is affine in the
+    accelerations, f = f(q0, v0, 0) + J a0, so a0 solves (M - J) a0 = ... exactly. The "steady"
+    start is the steady state of the equations without them (their axial-torsional part at
+    rest, the twist's shortening, is about 20 N at the seed's point)."""
     n, rows, opts = rs.n, rs.rows, rs.options
     f_c, omega, dw = p[0], p[2], p[3]
     a1, a2, a3, _, _, e = rs.bit_rock
@@ -204,6 +214,8 @@ def _initial_state(rs: ReducedSystem, p, M, C, K):
         q0 = ca.mtimes(ca.DM(sel), q_keep)
         if rs.first_torsional >= 0 and opts.steady_perturbation:
             v0 += ca.DM(_perturbation_direction(rs)) * omega * opts.steady_perturbation
+    if opts.initial_twist and rs.first_torsional >= 0:
+        q0 = q0 + ca.DM(_perturbation_direction(rs)) * opts.initial_twist
     if opts.initial_deflection > 0:
         dq = np.zeros(n)
         for i, plane in zip(rs.first_lateral, ("v", "w"), strict=False):
@@ -211,7 +223,11 @@ def _initial_state(rs: ReducedSystem, p, M, C, K):
         q0 = q0 + ca.DM(dq)
     # a0 from the equations at t = 0 with b^T a0 = 0 (constant Omega)
     f0 = _generalized_forces(rs, q0, v0, 0.0, p)
-    A0 = ca.vertcat(ca.horzcat(ca.DM(M), -b), ca.horzcat(b.T, ca.DM.zeros(1, 1)))
+    M0 = ca.DM(M)
+    if nl is not None:
+        f0 = f0 + nl.forces(q0, v0, ca.DM.zeros(n))
+        M0 = M0 - nl.mass_jacobian(q0)
+    A0 = ca.vertcat(ca.horzcat(M0, -b), ca.horzcat(b.T, ca.DM.zeros(1, 1)))
     sol = ca.solve(A0, ca.vertcat(f0 - ca.mtimes(C, v0) - ca.mtimes(K, q0), 0), "qr")
     return ca.vertcat(q0, v0, sol[:n])
 
@@ -266,7 +282,8 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     PB = ca.mtimes(P, B.T)
     G = GAMMA * h * ca.mtimes(B, PB)
     f_const = -_sparse_dm(rows["top_axial"]) * p[3]  # hook force deviation -(W_0 - w_0), upward
-    x0 = _initial_state(rs, p, M, C, K)
+    nl = nonlinear_functions(rs.nonlinear) if rs.nonlinear is not None else None
+    x0 = _initial_state(rs, p, M, C, K, nl)
     consts = [P, Ainv[:n, n], Ainv[n, :n], Ainv[n, n], C, K, PB, G, f_const]
     setup = ca.Function("setup", [p], [*consts, x0], ["p"], [*CONSTANTS, "x0"])
     sp = {nm: setup.sparsity_out(i) for i, nm in enumerate(CONSTANTS)}
@@ -289,6 +306,11 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     v_k = v_t + GAMMA * h * a_k
     # a_lin already holds the state-independent forces (hook, unbalance)
     f_rest = _contact_force(rs, q_k, v_k)
+    if nl is not None:
+        # the full nonlinear forces f_ke + f_se at the iterate, by fixed point with the contacts
+        # (an input here; the MX wrapper below evaluates the mapped Function)
+        f_nl = ca.SX.sym("f_nl", n)
+        f_rest = f_rest + f_nl
     a_c = a_lin + ca.mtimes(Ps, f_rest)
     if opts.bit_rock:
         y = ca.SX.sym("y", 2)
@@ -314,7 +336,14 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     v_new = v_t + GAMMA * h * a_new
     err = ca.norm_inf(GAMMA * h * (a_new - a_k)) / (ca.norm_inf(v_new) + 1e-300)
     ins = [a_k, f_k, q_t, v_t, a_lin, Ps, PBs, Gs, ps]
-    body = ca.Function("body", ins, [a_new, f_new, err])
+    if nl is None:
+        body = ca.Function("body", ins, [a_new, f_new, err])
+    else:
+        body_sx = ca.Function("body_sx", [*ins, f_nl], [a_new, f_new, err])
+        mx_ins = [ca.MX.sym(f"i{k}", x.sparsity()) for k, x in enumerate(ins)]
+        am, qm, vm = mx_ins[0], mx_ins[2], mx_ins[3]
+        fm = nl.forces(qm + BETA * h * h * am, vm + GAMMA * h * am, am)
+        body = ca.Function("body", mx_ins, body_sx(*mx_ins, fm))
     skip = ca.Function("skip", ins, [a_k, f_k, 0])
     iterate = ca.Function.if_else("iterate", skip, body)
 
@@ -353,6 +382,6 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
         ["x", "t1", "p", *CONSTANTS],
         ["x1", "top_torque", "iterations", "converged"],
     )
-    out = SymbolicSystem(setup=setup, step=step, forces=forces, n=n)
+    out = SymbolicSystem(setup=setup, step=step, forces=forces, n=n, nonlinear=nl)
     out._h = h
     return out

@@ -26,6 +26,11 @@ class NumpyReference:
     """
 
     def __init__(self, rs: ReducedSystem, p) -> None:
+        if rs.nonlinear is not None:
+            raise ValueError(
+                "options.nonlinear: got True, expected False: the NumPy reference integrator "
+                "has no f_ke, f_se (they are checked against drillopt.fe.nonlinear_reference)"
+            )
         self.rs = rs
         self.p = np.asarray(p, float)
         red, opts = rs.reduced, rs.options
@@ -92,6 +97,16 @@ class NumpyReference:
         return f
 
     # -- initial state -----------------------------------------------------------------------
+    def _twist_direction(self) -> np.ndarray:
+        """First torsional mode, top compensated by the rigid mode, unit value at the bit."""
+        rs, rows = self.rs, self.rs.rows
+        d = np.zeros(rs.n)
+        d[rs.first_torsional] = 1.0
+        if rs.rigid_torsional >= 0:
+            top = rows["top_torsion"]
+            d[rs.rigid_torsional] = -top[rs.first_torsional] / top[rs.rigid_torsional]
+        return d / (rows["bit_torsion"] @ d)
+
     def initial_state(self) -> np.ndarray:
         rs, opts = self.rs, self.rs.options
         n, rows = rs.n, rs.rows
@@ -114,13 +129,9 @@ class NumpyReference:
             sol = np.linalg.solve(A, np.concatenate([rhs[keep], [0.0]]))
             q0[keep] = sol[:-1]
             if rs.first_torsional >= 0 and opts.steady_perturbation:
-                # first torsional mode, top speed compensated by the rigid mode, unit bit speed
-                d = np.zeros(n)
-                d[rs.first_torsional] = 1.0
-                if rs.rigid_torsional >= 0:
-                    top = rows["top_torsion"]
-                    d[rs.rigid_torsional] = -top[rs.first_torsional] / top[rs.rigid_torsional]
-                v0 += d * (omega * opts.steady_perturbation / (rows["bit_torsion"] @ d))
+                v0 += self._twist_direction() * omega * opts.steady_perturbation
+        if opts.initial_twist and rs.first_torsional >= 0:
+            q0 += self._twist_direction() * opts.initial_twist
         if opts.initial_deflection > 0:
             for i, plane in zip(rs.first_lateral, ("v", "w"), strict=False):
                 q0[i] += opts.initial_deflection / np.abs(rows[plane][:, i]).max()

@@ -6,8 +6,9 @@ and every node, the bit-rock and contact constants, and the options that shape t
 It holds no CasADi object, so it pickles and is shared by the symbolic step
 (:mod:`drillopt.dynamics.newmark`) and the NumPy reference (:mod:`drillopt.dynamics.reference`).
 
-Equations (seed eqs. 19-23 with f_ke = f_se = 0, MODEL.md section 7), in deviations from the
-prestressed state:
+Equations (seed eqs. 19-23, MODEL.md section 7), in deviations from the prestressed state, with
+f_ke = f_se = 0 unless ``options.nonlinear`` (then phi^T (f_ke + f_se) is added to the
+right-hand side, :mod:`drillopt.fe.nonlinear`):
 
     M_r q'' + C_r(z) q' + K_r(z) q = phi_bit,u (f_bit + f_c) + phi_bit,x t_bit
         - phi_top,u (W_0 - w_0) + sum_nodes (phi_v F_y + phi_w F_z + phi_x T_x) + b lambda,
@@ -25,6 +26,7 @@ import numpy as np
 
 from drillopt.case import Case
 from drillopt.fe.mesh import DOF
+from drillopt.fe.nonlinear import KINEMATICS, NonlinearData, nonlinear_data
 from drillopt.modes import ReducedModel
 
 #: Order of the parameter vector p of every dynamics Function.
@@ -68,6 +70,15 @@ class DynamicsOptions:
         Mass eccentricity (m) of the collars (last section): a rotating unbalance force
         rho A l e Omega^2 at its nodes (0: off, as in the seed); None takes the case's
         ``excitation.eccentricity``.
+    initial_twist : float
+        Initial twist (rad) of the bit relative to the top, in the first torsional mode combined
+        with the rigid torsional mode so that the top angle is unchanged (0: off).
+    nonlinear : bool or None
+        Full nonlinear forces f_ke and f_se (:mod:`drillopt.fe.nonlinear`), corrected by fixed
+        point with the contact forces; None takes the case's ``model.nonlinear_forces``.
+    kinematics : str or None
+        "consistent" or "seed" (:mod:`drillopt.fe.nonlinear`); None takes the case's
+        ``model.kinematics``.
     """
 
     dt: float = 2e-3
@@ -82,6 +93,9 @@ class DynamicsOptions:
     steady_perturbation: float = 0.01
     initial_deflection: float | None = None
     eccentricity: float | None = None
+    initial_twist: float = 0.0
+    nonlinear: bool | None = None
+    kinematics: str | None = None
 
     def __post_init__(self) -> None:
         problems = []
@@ -108,6 +122,16 @@ class DynamicsOptions:
             val = getattr(self, name)
             if val is not None and not (val >= 0):
                 problems.append(f"{name}: got {val!r}, expected a length >= 0 m or None")
+        if not np.isfinite(self.initial_twist):
+            problems.append(
+                f"initial_twist: got {self.initial_twist!r}, expected a finite angle (rad)"
+            )
+        if self.nonlinear is not None and not isinstance(self.nonlinear, bool):
+            problems.append(f"nonlinear: got {self.nonlinear!r}, expected True, False or None")
+        if self.kinematics is not None and self.kinematics not in KINEMATICS:
+            problems.append(
+                f"kinematics: got {self.kinematics!r}, expected one of {KINEMATICS} or None"
+            )
         if problems:
             raise ValueError("; ".join(problems))
 
@@ -140,6 +164,8 @@ class ReducedSystem:
     rows : dict
         "bit_axial", "bit_torsion", "top_axial", "top_torsion" (n,), "v", "w", "torsion"
         (n_nodes, n): rows of phi.
+    nonlinear : NonlinearData or None
+        Data of the full nonlinear forces on the basis, when ``options.nonlinear``.
     """
 
     reduced: ReducedModel
@@ -156,6 +182,7 @@ class ReducedSystem:
     rigid_torsional: int = -1
     first_torsional: int = -1
     first_lateral: tuple[int, ...] = ()
+    nonlinear: NonlinearData | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -176,7 +203,7 @@ class ReducedSystem:
 def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) -> ReducedSystem:
     """Collect the data of :class:`ReducedSystem` from a case and its reduced model.
 
-    Options left at None (the lateral excitation) take the case's values.
+    Options left at None (the lateral excitation, the nonlinear forces) take the case's values.
     """
     exc = case.excitation
     options = dataclasses.replace(
@@ -185,6 +212,8 @@ def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) 
         if options.initial_deflection is None
         else options.initial_deflection,
         eccentricity=exc.eccentricity if options.eccentricity is None else options.eccentricity,
+        nonlinear=case.model.nonlinear_forces if options.nonlinear is None else options.nonlinear,
+        kinematics=case.model.kinematics if options.kinematics is None else options.kinematics,
     )
     br = case.bit_rock
     phi = reduced.phi
@@ -242,4 +271,7 @@ def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) 
         rigid_torsional=rigid_t,
         first_torsional=first_t,
         first_lateral=tuple(first_lat),
+        nonlinear=nonlinear_data(case, phi, shear=reduced.shear, kinematics=options.kinematics)
+        if options.nonlinear
+        else None,
     )
