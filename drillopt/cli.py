@@ -236,6 +236,9 @@ def _simulate_report(res, case: Case, args: argparse.Namespace) -> dict:
         "steps": res.steps,
         "method": opts["method"],
         "start": opts["start"],
+        # the resolved options of the run: the flag, else the case's [model] table
+        "nonlinear_forces": bool(opts["nonlinear"]),
+        "kinematics": opts["kinematics"],
         "unconverged_steps": int(np.count_nonzero(res["converged"] == 0)),
         "backend": a["backend"],
         "build_time_s": a.get("build_time_s"),
@@ -264,7 +267,8 @@ def _simulate_text(r: dict) -> str:
     lines = [
         f"case {r['case']}: {r['n_elements']} elements, {r['n_modes']} modes; "
         f"{r['t_end_s']:g} s in {r['steps']} steps of {r['dt_s']:g} s, method {r['method']}, "
-        f"start {r['start']}",
+        f"start {r['start']}; nonlinear forces f_ke, f_se "
+        + (f"on ({r['kinematics']} kinematics)" if r["nonlinear_forces"] else "off"),
         f"setpoint: bit force {kn(r['bit_force_n'])}, {r['rpm']:.1f} rpm, "
         f"flow {r['flow_gpm']:.0f} gpm (inlet velocity {r['inlet_velocity_m_per_s']:.4g} m/s), "
         f"hook load {r['hook_load_kn']:.1f} kN",
@@ -321,7 +325,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         bit_force = w2 - hook
     rotary_speed = None if args.rpm is None else _rotary_speed(args.rpm)
     inlet_velocity = None if args.flow is None else _inlet_velocity(args.flow, case)
-    options = DynamicsOptions(dt=dt, t_end=t_end, method=args.method, start=args.start)
+    options = DynamicsOptions(
+        dt=dt,
+        t_end=t_end,
+        method=args.method,
+        start=args.start,
+        nonlinear=args.nonlinear,
+        kinematics=args.kinematics,
+    )
 
     from drillopt.dynamics.simulate import SimulationError, simulator
 
@@ -370,6 +381,26 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     else:
         print(_simulate_text(report))
     return 0
+
+
+def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """--nonlinear/--no-nonlinear and --kinematics (default None: the case's [model] table)."""
+    from drillopt.fe.nonlinear import KINEMATICS
+
+    parser.add_argument(
+        "--nonlinear",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="switch on (--no-nonlinear: off) the full nonlinear forces f_ke and f_se "
+        "(default: the case's model.nonlinear_forces)",
+    )
+    parser.add_argument(
+        "--kinematics",
+        choices=KINEMATICS,
+        default=None,
+        help="kinematics of the nonlinear forces (default the case's model.kinematics; see "
+        "drillopt.fe.nonlinear)",
+    )
 
 
 def _add_case_arguments(parser: argparse.ArgumentParser) -> None:
@@ -466,6 +497,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=d.start,
         help=f"initial state (default {d.start}; MODEL.md section 6)",
     )
+    _add_model_arguments(s)
     s.add_argument(
         "--no-compile",
         action="store_true",

@@ -97,7 +97,8 @@ def _text_report(r: dict) -> str:
         f"({r['failed']} failed), seed {r['seed']}, sigma = {r['sigma_n'] / 1e3:g} kN",
         f"setpoint: f_c = {r['bit_force_n'] / 1e3:g} kN, "
         f"{r['rotary_speed_rad_per_s'] * rpm:g} rpm, U_i = {r['inlet_velocity_m_per_s']:g} m/s; "
-        f"{r['t_end_s']:g} s runs, dt = {r['dt_s']:g} s",
+        f"{r['t_end_s']:g} s runs, dt = {r['dt_s']:g} s; nonlinear forces f_ke, f_se "
+        + (f"on ({r['kinematics']} kinematics)" if r["nonlinear_forces"] else "off"),
         f"hook load: sample mean {r['hook_load_mean_n'] / 1e3:.3f} kN, "
         f"sample std {r['hook_load_std_n'] / 1e3:.3f} kN",
         "",
@@ -169,7 +170,13 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     )
     if args.resume and not args.store:
         raise UnitError("--resume: got no --store, expected the store of the study to resume")
-    options = DynamicsOptions(dt=dt, t_end=t_end, method=args.method)
+    options = DynamicsOptions(
+        dt=dt,
+        t_end=t_end,
+        method=args.method,
+        nonlinear=args.nonlinear,
+        kinematics=args.kinematics,
+    )
 
     from drillopt.montecarlo import MonteCarloStudy, StudyInterrupted, run_montecarlo
 
@@ -261,7 +268,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 def add_parser(sub) -> None:
     """Register ``montecarlo`` on the ``drillopt`` sub-parsers."""
-    from drillopt.cli import _add_case_arguments
+    from drillopt.cli import _add_case_arguments, _add_model_arguments
     from drillopt.dynamics.system import DynamicsOptions
 
     d = DynamicsOptions()
@@ -307,6 +314,7 @@ def add_parser(sub) -> None:
     s.add_argument(
         "--method", choices=("newton", "fixed-point"), default=d.method, help="correction"
     )
+    _add_model_arguments(s)
     s.add_argument("--batch", type=int, default=16, metavar="B", help="realisations per batch")
     s.add_argument(
         "--save-every", type=int, default=1, metavar="K", help="store every K-th step (default 1)"

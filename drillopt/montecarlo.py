@@ -145,6 +145,20 @@ class MonteCarloStudy:
         return HookLoadBeta.from_case(self.case, sigma=self.sigma, bit_force=self.setpoint[0])
 
     @property
+    def nonlinear_forces(self) -> bool:
+        """Whether the full nonlinear forces f_ke, f_se are on: ``options.nonlinear``, or the
+        case's ``model.nonlinear_forces`` when it is None (as in
+        :func:`drillopt.dynamics.system.reduced_system`)."""
+        on = self.options.nonlinear
+        return bool(self.case.model.nonlinear_forces if on is None else on)
+
+    @property
+    def kinematics(self) -> str:
+        """Kinematics of the nonlinear forces: ``options.kinematics`` or the case's."""
+        k = self.options.kinematics
+        return self.case.model.kinematics if k is None else k
+
+    @property
     def n_batches(self) -> int:
         return -(-self.samples // self.batch)
 
@@ -243,10 +257,13 @@ def _open_store(path: str | os.PathLike[str] | None, study: MonteCarloStudy, res
             group = zarr.open_group(store=str(path), mode="r+")
             old_key = group.attrs.get("study_key")
             if old_key != key:
-                old = group.attrs.get("drillopt_study", {})
-                diff = sorted(
-                    k for k in set(old) | set(study.spec()) if old.get(k) != study.spec().get(k)
-                )
+                old = dict(group.attrs.get("drillopt_study", {}))
+                normal = _normalised_spec(old)
+                # a store written before fields with defaults were added (to the options, say)
+                # holds the same study if its spec, read back with those defaults, is this one
+                if normal is not None and normal == study.spec():
+                    return group
+                diff = _differing_fields(old if normal is None else normal, study.spec())
                 raise ValueError(
                     f"resume: the store {str(path)!r} holds another study (key {old_key}, "
                     f"expected {key}); differing fields: {', '.join(diff) or 'case details'}"
@@ -259,8 +276,43 @@ def _open_store(path: str | os.PathLike[str] | None, study: MonteCarloStudy, res
             )
         group = zarr.open_group(store=str(path), mode="w")
     _create_arrays(group, study)
-    group.attrs.update({"drillopt_study": study.spec(), "study_key": key})
+    group.attrs.update(
+        {
+            "drillopt_study": study.spec(),
+            "study_key": key,
+            # resolved from the options and the case (the spec keeps None = "the case's")
+            "nonlinear_forces": study.nonlinear_forces,
+            "kinematics": study.kinematics,
+        }
+    )
     return group
+
+
+def _normalised_spec(spec: dict[str, Any]) -> dict[str, Any] | None:
+    """``spec`` read back as a study and written again (missing fields get their defaults);
+    None if it is not a readable study of this store version."""
+    if spec.get("store_version") != STORE_VERSION:
+        return None
+    try:
+        return MonteCarloStudy.from_spec(spec).spec()
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _differing_fields(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """Top-level fields of two specs that differ, with the differing keys of a table
+    ("options.nonlinear", "case.model")."""
+    out = []
+    for k in sorted(set(old) | set(new)):
+        a, b = old.get(k), new.get(k)
+        if a == b:
+            continue
+        if isinstance(a, dict) and isinstance(b, dict):
+            sub = sorted(s for s in set(a) | set(b) if a.get(s) != b.get(s))
+            out.extend(f"{k}.{s}" for s in sub)
+        else:
+            out.append(k)
+    return out
 
 
 def _create_arrays(group, study: MonteCarloStudy) -> None:
@@ -678,6 +730,7 @@ class MonteCarloResult:
         """Plain-data summary: the study, dispersions of ``names`` (MODEL.md section 9) and the
         ensemble mean, standard deviation and standard error of every metric."""
         spec = self.spec
+        study = MonteCarloStudy.from_spec(spec)
         ok = self.ok
         out: dict[str, Any] = {
             "samples": self.samples,
@@ -691,6 +744,8 @@ class MonteCarloResult:
             "inlet_velocity_m_per_s": spec["inlet_velocity_m_per_s"],
             "t_end_s": spec["options"]["t_end"],
             "dt_s": spec["options"]["dt"],
+            "nonlinear_forces": study.nonlinear_forces,
+            "kinematics": study.kinematics,
             "wall_time_s": self.wall_time_s(),
             "compute_time_s": float(np.nansum(self.group["batch_wall_time"][:])),
             "store": self.path,

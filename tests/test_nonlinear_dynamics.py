@@ -1,0 +1,153 @@
+"""The reduced dynamics with the full nonlinear forces on (issue 6; MODEL.md section 7).
+
+- energy: rpm 0, initial twist and deflection, no damping, no contact, no bit: the total energy
+  1/2 v^T M v + 1/2 q^T K q + T_h + U_h is conserved to the integrator's accuracy (its variation
+  falls as dt^2), while the quadratic part alone is not;
+- symmetry: without lateral excitation the lateral motion stays exactly zero;
+- the compiled rollout equals the virtual machine's; the seed case's axial-torsional response
+  barely moves;
+- the optimiser's scenario quantities: AD through the nonlinear rollout against differences.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drillopt.caseio import load_case
+from drillopt.dynamics.simulate import simulator
+from drillopt.dynamics.system import DynamicsOptions
+from drillopt.model import build_model
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory):
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("DRILLOPT_CACHE_DIR", str(tmp_path_factory.mktemp("codegen")))
+        yield
+
+
+@pytest.fixture(scope="module")
+def seed():
+    case = load_case("ritto2009")
+    return case, build_model(case)
+
+
+def _energy_run(seed, dt, nonlinear=True, t_end=8.0):
+    case, model = seed
+    opts = DynamicsOptions(
+        dt=dt,
+        t_end=t_end,
+        bit_rock=False,
+        contact=False,
+        damping=False,
+        nonlinear=nonlinear,
+        initial_twist=2.0,
+        initial_deflection=0.03,
+    )
+    sim = simulator(case, opts, model=model)
+    p = sim.parameters(rotary_speed=0.0)
+    res = sim.run(p, keep_states=True)
+    Q, V = res["q"], res["v"]
+    from drillopt.dynamics.newmark import CONSTANTS
+
+    consts = sim.symbolic.setup(p)
+    K = np.array(consts[CONSTANTS.index("K")])
+    M = sim.system.reduced.mass
+    quad = 0.5 * np.einsum("ti,ij,tj->t", V, M, V) + 0.5 * np.einsum("ti,ij,tj->t", Q, K, Q)
+    if not nonlinear:
+        return quad, quad
+    en = sim.symbolic.nonlinear.energy.map(Q.shape[0])
+    T_h, U_h = (np.array(x).ravel() for x in en(Q.T, V.T))
+    return quad + T_h + U_h, quad
+
+
+def test_energy_conserved_with_nonlinear_forces(seed):
+    e2, quad2 = _energy_run(seed, 2e-3)
+    e1, _ = _energy_run(seed, 1e-3)
+    var2 = np.abs(e2 - e2[0]).max() / e2[0]
+    var1 = np.abs(e1 - e1[0]).max() / e1[0]
+    quad_var = np.abs(quad2 - quad2[0]).max() / e2[0]
+    # measured 5.9e-12 (2 ms), 1.6e-12 (1 ms); quadratic energy alone: 4.8e-5
+    assert var2 <= 1e-10
+    # second order: halving dt divides the variation by about 4
+    assert 2.5 <= var2 / var1 <= 6.0
+    # the nonlinear energies take part: the quadratic energy alone varies far more
+    assert quad_var >= 1e3 * var2
+
+
+def test_linear_energy_conserved_exactly_as_reference(seed):
+    """Without the nonlinear forces the same start conserves the quadratic energy to
+    round-off (the trapezoidal rule on a linear system), the baseline of the test above."""
+    e, _ = _energy_run(seed, 2e-3, nonlinear=False, t_end=2.0)
+    assert np.abs(e - e[0]).max() / e[0] <= 1e-11
+
+
+@pytest.fixture(scope="module")
+def seed_pair(seed):
+    case, model = seed
+    out = {}
+    for nl in (False, True):
+        sim = simulator(case, DynamicsOptions(t_end=2.0, nonlinear=nl), model=model)
+        out[nl] = (sim, sim.run(keep_states=True))
+    return out
+
+
+def test_lateral_motion_stays_zero_without_excitation(seed_pair):
+    """Every nonlinear force term on a lateral DOF carries a lateral factor (the energies are
+    even in the lateral fields), so the seed case stays exactly straight."""
+    _, res = seed_pair[True]
+    _, lin = seed_pair[False]
+    assert np.all(res["lateral_displacement"] == 0.0)
+    # out of contact the smoothed contact leaves k_ip d^2 / (4 c) (7e-6 N), as without them
+    np.testing.assert_array_equal(res["contact_force"], lin["contact_force"])
+    assert res["converged"].all()
+
+
+def test_seed_axial_torsional_response_barely_moves(seed_pair):
+    """The twist's axial coupling (E I_p theta_x'^2 / 2, ~20 N) is all that acts: relative
+    changes of the bit quantities below 1e-3 over 2 s."""
+    _, lin = seed_pair[False]
+    _, nl = seed_pair[True]
+    for name in ("rop", "bit_speed", "torque_on_bit", "force_on_bit"):
+        a, b = lin[name], nl[name]
+        assert np.abs(b - a).max() <= 1e-3 * np.abs(a).max()
+        assert np.abs(b - a).max() > 0  # the forces are on
+    assert nl.attrs["options"]["nonlinear"] is True
+
+
+def test_compiled_equals_virtual_machine(seed):
+    case, model = seed
+    opts = DynamicsOptions(t_end=0.2, nonlinear=True, initial_deflection=0.02, initial_twist=0.5)
+    comp = simulator(case, opts, model=model)
+    vm = simulator(case, opts, model=model, compiler=None)
+    assert comp.rollout.backend != "vm" or comp.rollout.reason
+    a = comp.run(keep_states=True)
+    b = vm.run(keep_states=True)
+    for k in ("q", "v"):
+        np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-12 * np.abs(b[k]).max())
+
+
+def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
+    """The scenario quantities' AD Jacobian (the optimiser's gradients) with the nonlinear
+    forces on, against central differences in f_c and Omega (virtual machine, short window)."""
+    from drillopt.dynamics.newmark import build_functions
+    from drillopt.dynamics.system import reduced_system
+    from drillopt.optim.quantities import QUANTITIES, Window, jacobian_function, quantity_function
+
+    case, model = seed
+    opts = DynamicsOptions(t_end=0.4, start="steady", nonlinear=True, initial_deflection=0.02)
+    rs = reduced_system(case, model.reduced, opts)
+    sym = build_functions(rs)
+    win = Window(t_start=0.2, t_end=0.4, dt=opts.dt)
+    fun = quantity_function(rs, sym, win, tau_speed=0.05, tau_force=500.0, chunk=100)
+    jac = jacobian_function(fun)
+    p0 = np.array([100e3, 1.5, 100 * np.pi / 30, 0.0])
+    q0, J = (np.array(x) for x in jac(p0))
+    i_rop = QUANTITIES.index("rop")
+    for j, h in ((0, 10.0), (2, 1e-3)):
+        dp = np.zeros(4)
+        dp[j] = h
+        fd = (np.array(fun(p0 + dp)) - np.array(fun(p0 - dp))).ravel()[i_rop] / (2 * h)
+        assert abs(J[i_rop, j] - fd) <= 1e-5 * abs(J[i_rop, j]) + 1e-14
+        assert J[i_rop, j] != 0
