@@ -17,7 +17,13 @@ For the built-in case ``ritto2009`` (56 elements, 32 modes) at the default time 
 - one :func:`~drillopt.dynamics.simulate.simulate` call end to end (model, Functions, loading the
   cached libraries and the run);
 - the floating-point rate of the compiled run against this machine's dense matrix-multiply rate
-  (numpy float64 1000 x 1000 matmul, BLAS limited to one thread through the environment).
+  (numpy float64 1000 x 1000 matmul, BLAS limited to one thread through the environment);
+- the same 20 s seed run with the full nonlinear forces f_ke + f_se on (issue 6; target at most
+  30 s on one core, the seed needed about 60 minutes): building its Functions, its first
+  compile, the compiled run (best of N) and its ratio to the run without them measured in this
+  same benchmark, the virtual machine's run, and a run with a lateral excitation (collar
+  eccentricity 5 mm) where the lateral motion, the contacts and the nonlinear coupling are
+  active (``--no-nonlinear`` skips this part).
 
 FLOPs are a static count of the symbolic step, not a hardware counter: every arithmetic
 instruction of the SX correction body (+, -, *, /, negation, square, sqrt, fabs, fmax, ...; each
@@ -52,6 +58,7 @@ from drillopt.dynamics.system import DynamicsOptions, reduced_system  # noqa: E4
 from drillopt.model import build_model  # noqa: E402
 
 TARGET_S = 0.25
+TARGET_NONLINEAR_S = 30.0
 
 _SX_FLOPS = {
     ca.OP_ADD, ca.OP_SUB, ca.OP_MUL, ca.OP_DIV, ca.OP_NEG, ca.OP_SQ, ca.OP_TWICE, ca.OP_INV,
@@ -141,6 +148,63 @@ def kernel_time(sim, p, repeat: int) -> float:
     return t
 
 
+def _nonlinear_rows(row, case, model, opts, p, t_run, res, repeat: int) -> None:
+    """The full-nonlinear part of the table (module docstring); same cache, same process."""
+    import dataclasses
+
+    nl = dataclasses.replace(opts, nonlinear=True)
+    t0 = time.perf_counter()
+    sim = simulator(case, nl, model=model)
+    t_build = time.perf_counter() - t0
+    row(
+        "nonlinear: build + compile",
+        f"{t_build:.3f} s",
+        f"f_ke + f_se on; first compile: rollout {sim.rollout.compile_time_s:.2f} s, "
+        f"setup {sim.setup.compile_time_s:.2f} s ({sim.rollout.backend})",
+    )
+    t_nl, res_nl = _best(lambda: sim.run(p), repeat)
+    t_kern = kernel_time(sim, p, repeat)
+    its, its_lin = res_nl["iterations"][1:], res["iterations"][1:]
+    verdict = "meets" if t_nl <= TARGET_NONLINEAR_S else "misses"
+    row(
+        f"nonlinear: run, {sim.rollout.backend}",
+        f"{t_nl:.3f} s",
+        f"best of {repeat}, one thread; {verdict} the {TARGET_NONLINEAR_S:g} s target; "
+        f"{t_nl / t_run:.1f} x the run without them (same benchmark); the seed: ~3600 s",
+    )
+    row(
+        "  rollout kernel only",
+        f"{t_kern:.3f} s",
+        f"mean iterations per step {its.mean():.3f} (without them {its_lin.mean():.3f}), "
+        f"max {its.max()}",
+    )
+    d = max(
+        np.max(np.abs(res_nl[k] - res[k])) / np.max(np.abs(res[k]))
+        for k in ("rop", "bit_speed", "torque_on_bit", "force_on_bit")
+    )
+    row("  change of the bit series", f"{d:.1e}", "max relative, against the run without them")
+    vm = simulator(case, nl, model=model, compiler=None)
+    t0 = time.perf_counter()
+    vm.run(p)
+    t_vm = time.perf_counter() - t0
+    row(
+        "nonlinear: run, virtual machine",
+        f"{t_vm:.3f} s",
+        f"compiler=None, once; {t_vm / t_nl:.1f} x the compiled nonlinear run",
+    )
+    for on in (False, True):
+        ex = dataclasses.replace(opts, nonlinear=on, eccentricity=5e-3)
+        s2 = simulator(case, ex, model=model)
+        t_ex, r_ex = _best(lambda s2=s2: s2.run(p), repeat)
+        label = "nonlinear" if on else "linear"
+        row(
+            f"{label}, eccentricity 5 mm: run",
+            f"{t_ex:.3f} s",
+            f"best of {repeat}; mean iterations {r_ex['iterations'][1:].mean():.3f}; "
+            f"max contact force {r_ex['contact_force'].max() / 1e3:.1f} kN",
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="best of N for the runs (default 3)")
@@ -151,6 +215,7 @@ def main() -> None:
         default=0,
         help="steps of the NumPy reference (default 0: the whole run; fewer: scaled)",
     )
+    ap.add_argument("--no-nonlinear", action="store_true", help="skip the full-nonlinear runs")
     args = ap.parse_args()
 
     case = load_case("ritto2009")
@@ -265,6 +330,9 @@ def main() -> None:
                 f"{diff_vm:.1e} / {diff_ref:.1e}",
                 "max relative difference compiled vs VM / vs NumPy (same steps)",
             )
+
+            if not args.no_nonlinear:
+                _nonlinear_rows(row, case, model, opts, p, t_run, res, args.repeat)
 
             t0 = time.perf_counter()
             res_e2e = simulate(case, opts)
