@@ -232,6 +232,10 @@ class Excitation:
     eccentricity: float = 0.0
 
 
+#: Kinematics of the full nonlinear forces (see drillopt.fe.nonlinear).
+KINEMATICS = ("consistent", "seed")
+
+
 @dataclass(frozen=True)
 class ModelOptions:
     """Which forces of the model are on (MODEL.md section 7).
@@ -248,6 +252,19 @@ class ModelOptions:
 
     nonlinear_forces: bool = False
     kinematics: str = "consistent"
+
+    def __post_init__(self) -> None:
+        problems = []
+        if not isinstance(self.nonlinear_forces, bool):
+            problems.append(
+                f"model.nonlinear_forces: got {self.nonlinear_forces!r}, expected true or false"
+            )
+        if self.kinematics not in KINEMATICS:
+            problems.append(
+                f"model.kinematics: got {self.kinematics!r}, expected one of {KINEMATICS}"
+            )
+        if problems:
+            raise ValueError("; ".join(problems))
 
 
 @dataclass(frozen=True)

@@ -195,3 +195,13 @@ def test_default_model_is_not_written(tmp_path) -> None:
 def test_refined_case_keeps_the_model_options() -> None:
     case = load_case().replace(model=ModelOptions(nonlinear_forces=True, kinematics="seed"))
     assert case.refined(2).model == case.model
+
+
+def test_model_options_validate_themselves():
+    """ModelOptions built in code refuse bad values (not only on reload)."""
+    from drillopt.case import ModelOptions
+
+    with pytest.raises(ValueError, match=r"model.kinematics: got 'exact'"):
+        ModelOptions(kinematics="exact")
+    with pytest.raises(ValueError, match=r"model.nonlinear_forces: got 1, expected true or false"):
+        ModelOptions(nonlinear_forces=1)

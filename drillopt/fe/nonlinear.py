@@ -63,7 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.case import Case
+from drillopt.case import KINEMATICS, Case
 from drillopt.fe.elements import shear_parameter
 from drillopt.fe.mesh import DOF, build_mesh
 from drillopt.fe.shape import gauss_points, shape_rows
@@ -73,7 +73,6 @@ from drillopt.fe.shape import gauss_points, shape_rows
 FIELDS = ("du", "tx", "dtx", "dv", "dw", "ty", "tz", "dty", "dtz")
 #: Section constants per Gauss point.
 CONSTANTS = ("E", "G", "ksG", "A", "I", "K4", "rhoIp")
-KINEMATICS = ("consistent", "seed")
 #: Gauss points per element of the nonlinear energies: the cubic terms (degree <= 6 in xi) are
 #: integrated exactly by 4 points; the quartic terms (degree <= 8) to the quadrature error.
 NONLINEAR_GAUSS_POINTS = 4
