@@ -49,3 +49,27 @@ def test_weight_on_hook_study_small(tmp_path, capsys):
     for key in summary:
         for q in ("rop", "bit_speed"):
             assert again[key][q] == summary[key][q]
+
+
+def test_full_nonlinear_study_small(tmp_path, capsys):
+    """The with/without comparison runs end to end on a short run and states its verdicts."""
+    study = _load("full_nonlinear")
+    out = tmp_path / "fnl"
+    assert study.main(["--t-end", "0.6", "--out-dir", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "## Where the seed's claim holds" in text
+    assert "seed case (no lateral excitation): the claim holds for" in text
+    assert "with the seed's literal eq. 6 kinematics at dt = 0.002 s" in text
+    summary = json.loads((out / "summary.json").read_text())
+    seed, excited = summary["seed"], summary["excited"]
+    # without lateral excitation the string stays straight, with or without the forces
+    assert seed["linear"]["max_lateral_displacement_mm"] == 0.0
+    assert seed["nonlinear"]["max_lateral_displacement_mm"] == 0.0
+    # the forces are on: the bit series move, a little
+    assert 0 < seed["rop"]["max_difference_of_range"] < 0.05
+    # the eccentricity moves the string
+    assert excited["linear"]["max_lateral_displacement_mm"] > 0.1
+    assert [a["dt_s"] for a in excited["seed_kinematics"]] == [0.002, 0.0005]
+    for png in ("seed_bit", "seed_lateral", "excited_bit", "excited_lateral"):
+        assert (out / f"{png}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "report.md").read_text().startswith("# The seed case with and without")

@@ -179,10 +179,11 @@ class Simulator:
 
     def _describe_nonconvergence(self, step: int) -> str:
         o = self.system.options
+        other = "" if o.method == "newton" else ", or method 'newton'"
         return (
             f"the {o.method} correction did not converge at t = {step * o.dt:.6g} s (step {step}) "
             f"within max_iter = {o.max_iter} iterations to tol = {o.tol:g}; use a smaller dt "
-            f"(now {o.dt} s), a larger max_iter, or method 'newton'"
+            f"(now {o.dt} s) or a larger max_iter{other}"
         )
 
     def _describe_divergence(self, x: np.ndarray, step: int, p: np.ndarray) -> str:
