@@ -34,6 +34,7 @@ else:  # pragma: no cover - exercised on python 3.10 only
     import tomli as tomllib
 
 from drillopt.case import (
+    KINEMATICS,
     Basis,
     BitRock,
     Borehole,
@@ -212,7 +213,7 @@ _MODEL: dict[str, _Field] = {
     "kinematics": _Field(
         "text",
         example="consistent",
-        choices=("consistent", "seed"),
+        choices=KINEMATICS,
         required=False,
         default="consistent",
     ),

@@ -18,7 +18,9 @@ For each pair it writes the four panels overlaid (ROP, bit speed, torque-on-bit,
 the lateral panel (largest lateral displacement along the string, largest contact force), a
 table of differences, and the statement of where the seed's claim holds: a bit quantity is
 "not very affected" when the largest difference over the run stays below ``--threshold``
-(default 5 %) of the quantity's range in the run without the forces. Outputs: report.md,
+(default 5 %) of the quantity's range in the run without the forces; above that but below
+``--level`` (default 1 %) of its mean it keeps its level and changes its fluctuation (the
+force-on-bit, which varies by 3 % about 100 kN, is the case in point). Outputs: report.md,
 summary.json and PNGs in ``--out-dir`` (default ``out/full_nonlinear``).
 """
 
@@ -145,8 +147,11 @@ def _plots(runs: dict, out: pathlib.Path, tag: str, title: str) -> list[str]:
     return names
 
 
-def _verdict(cmp: dict, threshold: float) -> tuple[list[str], list[str]]:
-    holds, fails = [], []
+def _verdict(cmp: dict, threshold: float, level: float) -> dict[str, list[str]]:
+    """Sort the bit quantities: "holds" (largest difference below ``threshold`` of the range
+    without the forces), "level" (above that, but below ``level`` of the mean magnitude: the
+    fluctuation is affected, the level is not) and "fails" (above both)."""
+    out: dict[str, list[str]] = {"holds": [], "level": [], "fails": []}
     for key, _, label in PANELS:
         c = cmp[key]
         txt = (
@@ -154,12 +159,13 @@ def _verdict(cmp: dict, threshold: float) -> tuple[list[str], list[str]]:
             f"{100 * c['max_difference_of_range']:.2f} % of its range "
             f"({100 * c['max_difference_of_mean']:.2f} % of its mean)"
         )
-        if c["first_time_above_threshold_s"] is None:
-            holds.append(txt)
-        else:
-            fails.append(txt + f", above {100 * threshold:g} % from t = "
-                         f"{c['first_time_above_threshold_s']:.2f} s")  # fmt: skip
-    return holds, fails
+        first = c["first_time_above_threshold_s"]
+        if first is None:
+            out["holds"].append(txt)
+            continue
+        txt += f", above {100 * threshold:g} % of the range from t = {first:.2f} s"
+        out["level" if c["max_difference_of_mean"] < level else "fails"].append(txt)
+    return out
 
 
 def _table(cmp: dict) -> str:
@@ -201,6 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         "--eccentricity", default="5 mm", help="collar eccentricity of the excited pair ('5 mm')"
     )
     ap.add_argument("--threshold", type=float, default=0.05, help="share of the range (0.05)")
+    ap.add_argument("--level", type=float, default=0.01, help="share of the mean (0.01)")
     ap.add_argument("--skip-seed-kinematics", action="store_true")
     ap.add_argument("--out-dir", default="out/full_nonlinear")
     args = ap.parse_args(argv)
@@ -227,13 +234,19 @@ def main(argv: list[str] | None = None) -> int:
             dataclasses.replace(base, eccentricity=ecc),
         ),
     }
-    summary: dict = {"t_end_s": args.t_end, "dt_s": base.dt, "threshold": args.threshold}
+    summary: dict = {
+        "t_end_s": args.t_end,
+        "dt_s": base.dt,
+        "threshold": args.threshold,
+        "level": args.level,
+    }
     report = [
         "# The seed case with and without the full nonlinear forces f_ke + f_se",
         "",
         f"Runs of {args.t_end:g} s, dt = {base.dt:g} s, seed start, 100 kN / 100 rpm / 1.5 m/s. "
         f"'Not very affected': the largest difference stays below {100 * args.threshold:g} % "
-        "of the quantity's range in the run without the forces.",
+        "of the quantity's range in the run without the forces; a quantity above that but "
+        f"below {100 * args.level:g} % of its mean keeps its level and changes its fluctuation.",
         "",
     ]
     statements = []
@@ -274,17 +287,41 @@ def main(argv: list[str] | None = None) -> int:
         cmp = _compare(lin, nl, args.threshold)
         summary[tag].update(cmp)
         figs = _plots(runs, out, tag, title)
-        holds, fails = _verdict(cmp, args.threshold)
+        verdict = _verdict(cmp, args.threshold, args.level)
         report += [f"## {title}", "", _table(cmp), ""]
         report += [f"![{f}]({f})" for f in figs] + [""]
         if nl_stop:
             report += [f"The run with the forces stopped: {nl_stop}", ""]
         lat_l = cmp["linear"]["max_lateral_displacement_mm"]
         lat_n = cmp["nonlinear"]["max_lateral_displacement_mm"]
-        if holds:
-            statements.append(f"- {title}: the claim holds for " + "; ".join(holds) + ".")
-        if fails:
-            statements.append(f"- {title}: the claim does not hold for " + "; ".join(fails) + ".")
+        if cmp["common_span_s"] < lin.time[-1] - 1e-9:
+            statements.append(
+                f"- {title}: the comparison covers 0-{cmp['common_span_s']:.3f} s only (a run "
+                "stopped)."
+            )
+        if tag == "seed":
+            statements.append(
+                f"- {title}: the lateral fields stay exactly zero with and without the forces "
+                "(every nonlinear force on a lateral DOF carries a lateral factor), so f_ke "
+                "vanishes identically and f_se reduces to the twist's shortening force "
+                "E I_p theta_x'^2 / 2 (about 16 N): this pair cannot test the coupling through "
+                "the lateral motion that the seed names ('especially to the lateral "
+                "vibrations'); the excited pair below does."
+            )
+        if verdict["holds"]:
+            statements.append(
+                f"- {title}: the claim holds for " + "; ".join(verdict["holds"]) + "."
+            )
+        if verdict["level"]:
+            statements.append(
+                f"- {title}: the claim holds for the level but not for the fluctuation of "
+                + "; ".join(verdict["level"])
+                + f" (below {100 * args.level:g} % of the mean)."
+            )
+        if verdict["fails"]:
+            statements.append(
+                f"- {title}: the claim does not hold for " + "; ".join(verdict["fails"]) + "."
+            )
         lat = cmp["lateral"]
         if math.isfinite(lat["max_difference_of_range"]):
             first = lat["first_time_above_threshold_s"]
@@ -307,20 +344,20 @@ def main(argv: list[str] | None = None) -> int:
         )
         for sk in summary[tag].get("seed_kinematics", []):
             lat = sk["max_lateral_displacement_mm"]
+            head = f"- {title}, with the seed's literal eq. 6 kinematics at dt = {sk['dt_s']:g} s:"
+            sizes = (
+                f"max lateral displacement {lat:.1f} mm (clearance {clearance * 1e3:.1f} mm), "
+                f"max contact force {sk['max_contact_force_kn']:.0f} kN"
+            )
             if sk["stopped"]:
-                what = (
-                    f"stops after t = {sk['simulated_s']:.3f} s (last converged step; "
-                    f"{sk['stopped'].split(';')[0]})"
+                statements.append(
+                    f"{head} the run stops after t = {sk['simulated_s']:.3f} s (last converged "
+                    f"step; {sk['stopped'].split(';')[0]}); until then {sizes}. Under that field "
+                    "a rigid spin of the bent string changes its shear energy "
+                    "(drillopt.fe.nonlinear)."
                 )
             else:
-                what = "runs through"
-            statements.append(
-                f"- {title}, with the seed's literal eq. 6 kinematics at dt = {sk['dt_s']:g} s: "
-                f"the run {what}; until then max lateral displacement {lat:.1f} mm (clearance "
-                f"{clearance * 1e3:.1f} mm), max contact force {sk['max_contact_force_kn']:.0f} kN"
-                " (a rigid spin of the bent string changes its shear energy under that field; "
-                "drillopt.fe.nonlinear)."
-            )
+                statements.append(f"{head} the run goes through; {sizes}.")
     report += ["## Where the seed's claim holds", "", *statements, ""]
     text = "\n".join(report)
     (out / "report.md").write_text(text)

@@ -105,7 +105,7 @@ def test_lateral_motion_stays_zero_without_excitation(seed_pair):
 
 
 def test_seed_axial_torsional_response_barely_moves(seed_pair):
-    """The twist's axial coupling (E I_p theta_x'^2 / 2, ~20 N) is all that acts: relative
+    """The twist's axial coupling (E I_p theta_x'^2 / 2, ~16 N) is all that acts: relative
     changes of the bit quantities below 1e-3 over 2 s."""
     _, lin = seed_pair[False]
     _, nl = seed_pair[True]

@@ -201,7 +201,8 @@ def test_linear_parts_vanish_at_rest(seed, kinematics):
 def test_linear_parts_about_a_rigid_spin(seed):
     """At theta_x = alpha, theta_x' = Omega (any alpha): no force, no stiffness, no mass with the
     consistent kinematics; d f / d v is the skew gyroscopic matrix. The seed's literal field
-    leaves a stiffness of about a tenth of the largest modal stiffness there."""
+    leaves a stiffness there (measured: 0.55 of the largest modal stiffness at alpha = 1 rad,
+    0.094 at 37.3 rad; asserted above 1e-2)."""
     _, model, _, funs = seed
     red = model.reduced
     n = red.n_modes

@@ -59,6 +59,7 @@ def test_full_nonlinear_study_small(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "## Where the seed's claim holds" in text
     assert "seed case (no lateral excitation): the claim holds for" in text
+    assert "this pair cannot test the coupling through the lateral motion" in text
     assert "with the seed's literal eq. 6 kinematics at dt = 0.002 s" in text
     summary = json.loads((out / "summary.json").read_text())
     seed, excited = summary["seed"], summary["excited"]

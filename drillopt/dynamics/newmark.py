@@ -184,7 +184,7 @@ def _initial_state(rs: ReducedSystem, p, M, C, K, nl: NonlinearFunctions | None 
     With the full nonlinear forces ``nl``, a0 includes them; f_ke is affine in the
     accelerations, f = f(q0, v0, 0) + J a0, so a0 solves (M - J) a0 = ... exactly. The "steady"
     start is the steady state of the equations without them (their axial-torsional part at
-    rest, the twist's shortening, is about 20 N at the seed's point)."""
+    rest, the twist's shortening E I_p theta_x'^2 / 2, is about 16 N at the seed's point)."""
     n, rows, opts = rs.n, rs.rows, rs.options
     f_c, omega, dw = p[0], p[2], p[3]
     a1, a2, a3, _, _, e = rs.bit_rock
@@ -214,7 +214,12 @@ def _initial_state(rs: ReducedSystem, p, M, C, K, nl: NonlinearFunctions | None 
         q0 = ca.mtimes(ca.DM(sel), q_keep)
         if rs.first_torsional >= 0 and opts.steady_perturbation:
             v0 += ca.DM(_perturbation_direction(rs)) * omega * opts.steady_perturbation
-    if opts.initial_twist and rs.first_torsional >= 0:
+    if opts.initial_twist:
+        if rs.first_torsional < 0:
+            raise ValueError(
+                f"initial_twist: got {opts.initial_twist!r}, expected 0: the basis has no "
+                "torsional mode to twist"
+            )
         q0 = q0 + ca.DM(_perturbation_direction(rs)) * opts.initial_twist
     if opts.initial_deflection > 0:
         dq = np.zeros(n)

@@ -130,7 +130,12 @@ class NumpyReference:
             q0[keep] = sol[:-1]
             if rs.first_torsional >= 0 and opts.steady_perturbation:
                 v0 += self._twist_direction() * omega * opts.steady_perturbation
-        if opts.initial_twist and rs.first_torsional >= 0:
+        if opts.initial_twist:
+            if rs.first_torsional < 0:
+                raise ValueError(
+                    f"initial_twist: got {opts.initial_twist!r}, expected 0: the basis has no "
+                    "torsional mode to twist"
+                )
             q0 += self._twist_direction() * opts.initial_twist
         if opts.initial_deflection > 0:
             for i, plane in zip(rs.first_lateral, ("v", "w"), strict=False):

@@ -13,9 +13,12 @@ by algorithmic differentiation:
 - f_ke = -(d/dt dT_h/dq' - dT_h/dq) (Lagrange's equations) with T_h = T - 1/2 q'^T M q'; it
   depends on the accelerations through d/dt.
 
-Both have zero value and zero Jacobian at rest, and (with the default kinematics) at any rigid
-spin of the string about its axis, so the linear model (M, K, K_g) stays the linearisation of
-the full one about the rotating state.
+Both have zero value and zero Jacobian at rest. At a rigid spin of the string about its axis
+(theta_x = alpha, theta_x' = Omega), with the default kinematics, they have zero value and zero
+Jacobian in the displacements and accelerations: the stiffness and mass of the linear model
+(M, K, K_g) stay those of the full model about the rotating state. What the forces add there
+is the skew gyroscopic matrix -d f_ke / d v (rho I_p Omega coupling theta_y' and theta_z'), which
+the linear model, its modes and its buckling limit do not contain.
 
 Kinematics (a choice, stated here and in the issue note). MODEL.md section 2 restates the seed's
 displacement field (seed eq. 6), u_x = u - y theta_z + z theta_y with the *material* section
@@ -262,7 +265,13 @@ def quadratic_strain_density(f: dict, c: dict):
 def kinetic_density(tx_dot, ty, tz_dot, c: dict, kinematics: str):
     """Non-quadratic kinetic energy per unit length (MODEL.md section 2, seed eqs. 2-3):
     1/2 rho I_p [(theta_x' -+ theta_y theta_z')^2 - theta_x'^2] (dots are time derivatives;
-    minus for the consistent kinematics, plus for the seed's)."""
+    minus for the consistent kinematics, plus for the seed's).
+
+    The quartic term 1/2 rho I_p theta_y^2 theta_z'^2 is MODEL.md's; the exact spin-last rotation
+    would also give -1/2 rho I theta_y^2 theta_z'^2 (from I cos^2(theta_y) theta_z'^2), i.e.
+    (I_p - I) instead of I_p. Kept as the spec states it: with theta ~ 1e-3 rad it is 1e-6 of
+    the gyroscopic term.
+    """
     sgn = -1.0 if kinematics == "consistent" else 1.0
     return 0.5 * c["rhoIp"] * (2.0 * sgn * tx_dot * ty * tz_dot + ty * ty * tz_dot * tz_dot)
 
