@@ -151,3 +151,22 @@ def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
         fd = (np.array(fun(p0 + dp)) - np.array(fun(p0 - dp))).ravel()[i_rop] / (2 * h)
         assert abs(J[i_rop, j] - fd) <= 1e-5 * abs(J[i_rop, j]) + 1e-14
         assert J[i_rop, j] != 0
+
+
+def test_options_errors_name_the_field():
+    with pytest.raises(ValueError, match=r"nonlinear: got 'yes', expected True, False or None"):
+        DynamicsOptions(nonlinear="yes")
+    with pytest.raises(ValueError, match=r"kinematics: got 'exact', expected one of"):
+        DynamicsOptions(kinematics="exact")
+    with pytest.raises(ValueError, match=r"initial_twist: got inf, expected a finite angle"):
+        DynamicsOptions(initial_twist=float("inf"))
+
+
+def test_reference_integrator_refuses_nonlinear(seed):
+    from drillopt.dynamics.reference import NumpyReference
+    from drillopt.dynamics.system import reduced_system
+
+    case, model = seed
+    rs = reduced_system(case, model.reduced, DynamicsOptions(nonlinear=True))
+    with pytest.raises(ValueError, match="options.nonlinear: got True"):
+        NumpyReference(rs, rs.default_parameters(case))
