@@ -56,13 +56,8 @@ MC = [
 ]
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _cache_dir(tmp_path_factory):
-    """A fresh code-generation cache for this module (the compiled test uses it once)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("DRILLOPT_CACHE_DIR", str(tmp_path_factory.mktemp("codegen")))
-        mp.delenv("DRILLOPT_NO_COMPILE", raising=False)
-        yield
+#: a private code-generation cache for this module (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("private_codegen_cache")
 
 
 def _case_file(tmp_path, name: str, model: dict) -> str:

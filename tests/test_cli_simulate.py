@@ -32,12 +32,8 @@ PHYSICS = (
 )
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _cache_dir(tmp_path_factory):
-    """A fresh code-generation cache for this module (compiled once, reused by its tests)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("DRILLOPT_CACHE_DIR", str(tmp_path_factory.mktemp("codegen")))
-        yield
+#: a private code-generation cache for this module (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("private_codegen_cache")
 
 
 def _json(capsys, argv):

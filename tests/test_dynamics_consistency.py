@@ -79,14 +79,8 @@ def dense(x) -> np.ndarray:
     return np.array(ca.DM(x).full()).squeeze()
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _private_cache(tmp_path_factory):
-    """No test of this file touches the user's code cache (tests that count cache entries set
-    their own empty directory)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("DRILLOPT_CACHE_DIR", str(tmp_path_factory.mktemp("codegen")))
-        mp.delenv("DRILLOPT_NO_COMPILE", raising=False)
-        yield
+#: a private code-generation cache for this module (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("private_codegen_cache")
 
 
 @pytest.fixture(scope="module")

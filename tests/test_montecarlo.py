@@ -70,14 +70,8 @@ MC_OPTIONS = DynamicsOptions(t_end=1.0)
 TIMINGS = ("batch_wall_time",)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _private_cache(tmp_path_factory):
-    """No test of this file touches the user's code cache; the compiled code is shared by the
-    runners of this module (and inherited by worker processes and the CLI subprocesses)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("DRILLOPT_CACHE_DIR", str(tmp_path_factory.mktemp("codegen")))
-        mp.delenv("DRILLOPT_NO_COMPILE", raising=False)
-        yield
+#: a private code-generation cache for this module (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("private_codegen_cache")
 
 
 @pytest.fixture(scope="module")

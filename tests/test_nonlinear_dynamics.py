@@ -19,12 +19,8 @@ from drillopt.dynamics.simulate import simulator
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.model import build_model
 
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory):
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("DRILLOPT_CACHE_DIR", str(tmp_path_factory.mktemp("codegen")))
-        yield
+#: a private code-generation cache for this module (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("private_codegen_cache")
 
 
 @pytest.fixture(scope="module")
