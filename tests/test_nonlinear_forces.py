@@ -334,3 +334,27 @@ def test_nonlinear_data_errors(seed):
 
     d = pickle.loads(pickle.dumps(nonlinear_data(case, model.reduced.phi)))
     assert dataclasses.is_dataclass(d) and d.n == model.reduced.n_modes
+
+
+def test_mapped_forces_and_mass_jacobian_equal_whole_string_energies(seed):
+    """``forces`` (mapped over the Gauss points, MX) = ``parts`` (gradient and Lagrange's
+    equations of the whole string's SX energies), and ``mass_jacobian`` = d f_ke / d a."""
+    _, model, _, funs = seed
+    rng = np.random.default_rng(21)
+    q, v, a = _physical_state(model, rng)
+    for fun in funs.values():
+        f = np.array(fun.forces(q, v, a)).ravel()
+        f_se, f_ke = (np.array(x).ravel() for x in fun.parts(q, v, a))
+        assert np.abs(f - f_se - f_ke).max() <= 1e-11 * np.abs(f).max()
+        _, _, Ja = _jacobians_of_parts(fun, q, v, a)
+        J = np.array(fun.mass_jacobian(q))
+        assert np.abs(Ja).max() > 0
+        assert np.abs(J - Ja).max() <= 1e-12 * np.abs(Ja).max()
+
+
+def _jacobians_of_parts(fun, q, v, a):
+    n = q.size
+    qs, vs, as_ = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
+    f_ke = fun.parts(qs, vs, as_)[1]
+    J = ca.Function("J", [qs, vs, as_], [ca.jacobian(f_ke, x) for x in (qs, vs, as_)])
+    return [np.array(x) for x in J(q, v, a)]

@@ -61,12 +61,14 @@ terms, its quadratic effect being K_g (MODEL.md section 5).
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.case import KINEMATICS, Case
+from drillopt.case import KINEMATICS, Case, Section
 from drillopt.fe.elements import shear_parameter
 from drillopt.fe.mesh import DOF, build_mesh
 from drillopt.fe.shape import gauss_points, shape_rows
@@ -131,6 +133,37 @@ def check_kinematics(kinematics: str) -> str:
     return kinematics
 
 
+@dataclass(frozen=True)
+class GaussPoint:
+    """One Gauss point of one element: its section, length (m), the element's 12 global DOFs,
+    local coordinate and weight on [0, 1], and the shape rows N, dN (6 x 12) there."""
+
+    element: int
+    section: Section
+    length: float
+    dofs: np.ndarray
+    xi: float
+    weight: float
+    N: np.ndarray
+    dN: np.ndarray
+
+
+def element_gauss_points(
+    case: Case, shear: bool = True, gauss: int = NONLINEAR_GAUSS_POINTS
+) -> Iterator[GaussPoint]:
+    """Every Gauss point of every element of ``case``'s mesh, in element order."""
+    mesh = build_mesh(case)
+    xi_g, w_g = gauss_points(gauss)
+    for e in range(mesh.n_elements):
+        sec = case.sections[mesh.element_section[e]]
+        le = float(mesh.element_length[e])
+        ph = shear_parameter(sec, le, shear)
+        dofs = mesh.element_dofs(e)
+        for xi, wq in zip(xi_g, w_g, strict=True):
+            N, dN = shape_rows(xi, le, ph)
+            yield GaussPoint(e, sec, le, dofs, float(xi), float(wq), N, dN)
+
+
 def nonlinear_data(
     case: Case,
     phi: np.ndarray,
@@ -163,37 +196,30 @@ def nonlinear_data(
         raise ValueError(
             f"phi: got shape {phi.shape}, expected ({mesh.n_dofs}, n) for {case.name!r}"
         )
-    xi_g, w_g = gauss_points(gauss)
     rows = {k: [] for k in FIELDS}
     weights, consts = [], {k: [] for k in CONSTANTS}
-    for e in range(mesh.n_elements):
-        sec = case.sections[mesh.element_section[e]]
-        mat = sec.material
-        le = float(mesh.element_length[e])
-        ph = shear_parameter(sec, le, shear)
-        pe = phi[mesh.element_dofs(e)]
+    for pt in element_gauss_points(case, shear, gauss):
+        sec, mat = pt.section, pt.section.material
+        pe = phi[pt.dofs]
+        for name, (kind, comp) in _ROWS.items():
+            rows[name].append((pt.dN if kind == "d" else pt.N)[comp] @ pe)
+        weights.append(pt.weight * pt.length)
         ro, ri = sec.outer_diameter / 2, sec.inner_diameter / 2
-        k4 = math.pi * (ro**6 - ri**6) / 8.0
-        for xi, wq in zip(xi_g, w_g, strict=True):
-            N, dN = shape_rows(xi, le, ph)
-            for name, (kind, comp) in _ROWS.items():
-                rows[name].append((dN if kind == "d" else N)[comp] @ pe)
-            weights.append(wq * le)
-            g = mat.shear_modulus
-            for k, val in zip(
-                CONSTANTS,
-                (
-                    mat.youngs_modulus,
-                    g,
-                    mat.shear_factor * g,
-                    sec.area,
-                    sec.inertia,
-                    k4,
-                    mat.density * sec.polar_inertia,
-                ),
-                strict=True,
-            ):
-                consts[k].append(val)
+        g = mat.shear_modulus
+        for k, val in zip(
+            CONSTANTS,
+            (
+                mat.youngs_modulus,
+                g,
+                mat.shear_factor * g,
+                sec.area,
+                sec.inertia,
+                math.pi * (ro**6 - ri**6) / 8.0,  # K4 = int y^4 dA
+                mat.density * sec.polar_inertia,
+            ),
+            strict=True,
+        ):
+            consts[k].append(val)
     return NonlinearData(
         rows={k: np.array(v) for k, v in rows.items()},
         weights=np.array(weights),
@@ -281,9 +307,9 @@ def kinetic_density(tx_dot, ty, tz_dot, c: dict, kinematics: str):
 # --------------------------------------------------------------------------------------------
 
 
-@dataclass
 class NonlinearFunctions:
-    """CasADi Functions of the nonlinear forces on a basis.
+    """CasADi Functions of the nonlinear forces on a basis (build with
+    :func:`nonlinear_functions`).
 
     Attributes
     ----------
@@ -292,45 +318,69 @@ class NonlinearFunctions:
         at the Gauss points are sparse products with the rows, and the per-point force
         densities (AD of one point's energy density) are mapped over the points, so generated
         code stays small (a loop, not 10^5 unrolled instructions).
-    parts : casadi.Function
-        (q, v, a) -> (f_se, f_ke).
-    energy : casadi.Function
-        (q, v) -> (T_h, U_h), the non-quadratic energies.
     mass_jacobian : casadi.Function
-        (q) -> d f_ke / d a = -d^2 T_h / dv^2 (f_ke is affine in a).
+        (q) -> d f_ke / d a = -d^2 T_h / dv^2 (f_ke is affine in a), from ``forces``.
+    parts : casadi.Function
+        (q, v, a) -> (f_se, f_ke) from the whole string's energies in SX (their gradient and
+        Lagrange's equations): the cross-check of ``forces``; built on first use (about 0.4 s
+        for the seed case, which the time integration does not need).
+    energy : casadi.Function
+        (q, v) -> (T_h, U_h), the non-quadratic energies (built on first use, with ``parts``).
     """
 
-    forces: object
-    parts: object
-    energy: object
-    mass_jacobian: object
+    def __init__(self, data: NonlinearData) -> None:
+        import casadi as ca
+
+        self.data = data
+        self.forces = _mapped_forces(data)
+        n = data.n
+        q, a = ca.MX.sym("q", n), ca.MX.sym("a", n)
+        jac = ca.Function(
+            "nonlinear_da", [q, a], [ca.jacobian(self.forces(q, ca.DM.zeros(n), a), a)]
+        )
+        self.mass_jacobian = ca.Function(
+            "nonlinear_mass_jacobian", [q], [jac(q, ca.DM.zeros(n))], ["q"], ["J"]
+        )
+
+    @functools.cached_property
+    def _energy_functions(self):
+        import casadi as ca
+
+        data = self.data
+        n = data.n
+        q, v, a = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
+        R = {k: ca.sparsify(ca.DM(data.rows[k])) for k in FIELDS}
+        c = {k: ca.DM(data.constants[k]) for k in CONSTANTS}
+        w = ca.DM(data.weights)
+        fq = {k: ca.mtimes(R[k], q) for k in FIELDS}
+        W = strain_density(fq, c, data.kinematics, ca.cos, ca.sin) - quadratic_strain_density(fq, c)
+        U_h = ca.dot(w, W)
+        f_se = -ca.gradient(U_h, q)
+        t = kinetic_density(
+            ca.mtimes(R["tx"], v), fq["ty"], ca.mtimes(R["tz"], v), c, data.kinematics
+        )
+        T_h = ca.dot(w, t)
+        p = ca.gradient(T_h, v)
+        dpdt = ca.jtimes(p, q, v) + ca.jtimes(p, v, a)
+        f_ke = -(dpdt - ca.gradient(T_h, q))
+        parts = ca.Function(
+            "nonlinear_parts", [q, v, a], [f_se, f_ke], ["q", "v", "a"], ["f_se", "f_ke"]
+        )
+        energy = ca.Function("nonlinear_energy", [q, v], [T_h, U_h], ["q", "v"], ["T_h", "U_h"])
+        return parts, energy
+
+    @property
+    def parts(self):
+        return self._energy_functions[0]
+
+    @property
+    def energy(self):
+        return self._energy_functions[1]
 
 
 def nonlinear_functions(data: NonlinearData) -> NonlinearFunctions:
-    """Build the SX Functions of :class:`NonlinearFunctions` (Lagrange's equations by AD)."""
-    import casadi as ca
-
-    n = data.n
-    q, v, a = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
-    R = {k: ca.sparsify(ca.DM(data.rows[k])) for k in FIELDS}
-    c = {k: ca.DM(data.constants[k]) for k in CONSTANTS}
-    w = ca.DM(data.weights)
-    fq = {k: ca.mtimes(R[k], q) for k in FIELDS}
-    W = strain_density(fq, c, data.kinematics, ca.cos, ca.sin) - quadratic_strain_density(fq, c)
-    U_h = ca.dot(w, W)
-    f_se = -ca.gradient(U_h, q)
-    t = kinetic_density(ca.mtimes(R["tx"], v), fq["ty"], ca.mtimes(R["tz"], v), c, data.kinematics)
-    T_h = ca.dot(w, t)
-    p = ca.gradient(T_h, v)
-    dpdt = ca.jtimes(p, q, v) + ca.jtimes(p, v, a)
-    f_ke = -(dpdt - ca.gradient(T_h, q))
-    forces = _mapped_forces(data)
-    parts = ca.Function(
-        "nonlinear_parts", [q, v, a], [f_se, f_ke], ["q", "v", "a"], ["f_se", "f_ke"]
-    )
-    energy = ca.Function("nonlinear_energy", [q, v], [T_h, U_h], ["q", "v"], ["T_h", "U_h"])
-    mass_jac = ca.Function("nonlinear_mass_jacobian", [q], [-ca.hessian(T_h, v)[0]], ["q"], ["J"])
-    return NonlinearFunctions(forces, parts, energy, mass_jac)
+    """The CasADi Functions of the nonlinear forces of ``data`` (Lagrange's equations by AD)."""
+    return NonlinearFunctions(data)
 
 
 def _mapped_forces(data: NonlinearData):
@@ -381,8 +431,10 @@ __all__ = [
     "KINEMATICS",
     "NONLINEAR_GAUSS_POINTS",
     "NonlinearData",
+    "GaussPoint",
     "NonlinearFunctions",
     "check_kinematics",
+    "element_gauss_points",
     "kinetic_density",
     "nonlinear_data",
     "nonlinear_functions",

@@ -14,10 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from drillopt.case import Case
-from drillopt.fe.elements import shear_parameter
-from drillopt.fe.mesh import DOF, build_mesh
-from drillopt.fe.nonlinear import NONLINEAR_GAUSS_POINTS, check_kinematics
-from drillopt.fe.shape import gauss_points, shape_rows
+from drillopt.fe.mesh import DOF
+from drillopt.fe.nonlinear import NONLINEAR_GAUSS_POINTS, check_kinematics, element_gauss_points
 
 _H = 1e-30  # complex step
 
@@ -60,20 +58,14 @@ def _section_points(ro: float, ri: float, n_r: int, n_t: int):
 
 
 def _fields(case: Case, q: np.ndarray, shear: bool, gauss: int):
-    """Yield (section, le, wq, g, dg) at every Gauss point."""
-    mesh = build_mesh(case)
-    xi_g, w_g = gauss_points(gauss)
+    """Yield (section, le, wq, g, dg) at every Gauss point: the fields (u, v, w, theta_x,
+    theta_y, theta_z) and their x-derivatives."""
     comps = (DOF.U, DOF.V, DOF.W, DOF.TX, DOF.TY, DOF.TZ)
-    for e in range(mesh.n_elements):
-        sec = case.sections[mesh.element_section[e]]
-        le = float(mesh.element_length[e])
-        ph = shear_parameter(sec, le, shear)
-        qe = q[mesh.element_dofs(e)]
-        for xi, wq in zip(xi_g, w_g, strict=True):
-            N, dN = shape_rows(xi, le, ph)
-            g = np.array([N[c] @ qe for c in comps])
-            dg = np.array([dN[c] @ qe for c in comps])
-            yield sec, le, wq, g, dg
+    for pt in element_gauss_points(case, shear, gauss):
+        qe = q[pt.dofs]
+        g = np.array([pt.N[c] @ qe for c in comps])
+        dg = np.array([pt.dN[c] @ qe for c in comps])
+        yield pt.section, pt.length, pt.weight, g, dg
 
 
 def strain_energy(
