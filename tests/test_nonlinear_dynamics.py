@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from drillopt.caseio import load_case
+from drillopt.dynamics.compile import find_compiler
 from drillopt.dynamics.simulate import simulator
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.model import build_model
@@ -112,16 +113,20 @@ def test_seed_axial_torsional_response_barely_moves(seed_pair):
     assert nl.attrs["options"]["nonlinear"] is True
 
 
+@pytest.mark.skipif(find_compiler() is None, reason="no C compiler")
 def test_compiled_equals_virtual_machine(seed):
+    """The compiled rollout with the nonlinear forces gives the virtual machine's states bit for
+    bit (as the rollout without them does; -ffp-contract=off)."""
     case, model = seed
     opts = DynamicsOptions(t_end=0.2, nonlinear=True, initial_deflection=0.02, initial_twist=0.5)
     comp = simulator(case, opts, model=model)
     vm = simulator(case, opts, model=model, compiler=None)
-    assert comp.rollout.backend != "vm" or comp.rollout.reason
+    assert comp.rollout.backend == "compiled", comp.rollout.reason
+    assert vm.rollout.backend == "vm"
     a = comp.run(keep_states=True)
     b = vm.run(keep_states=True)
     for k in ("q", "v"):
-        np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-12 * np.abs(b[k]).max())
+        np.testing.assert_array_equal(a[k], b[k])
 
 
 def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
