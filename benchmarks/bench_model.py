@@ -9,10 +9,10 @@ from __future__ import annotations
 import argparse
 import time
 
-from drillopt.caseio import load_case
 from drillopt.fe import assemble
-from drillopt.modes import compute_modes, reduce
-from drillopt.prestress import critical_bit_force, prestress
+from drillopt.io.casefile import load_case
+from drillopt.reduced.modes import compute_modes, reduce
+from drillopt.reduced.prestress import critical_bit_force, prestress
 
 
 def _best(fn, repeat: int):

@@ -4,7 +4,7 @@ Run: ``python benchmarks/bench_montecarlo.py [--samples 200] [--big 1000] [--bat
 
 Prints, in one run (same machine state, warm code cache):
 
-- the single-run time: :meth:`~drillopt.dynamics.simulate.Simulator.run` of one 20 s seed run,
+- the single-run time: :meth:`~drillopt.dynamics.simulator.Simulator.run` of one 20 s seed run,
   best of 5 (compiled, one BLAS thread as in the workers), and ``samples`` times it, the
   ideal serial cost;
 - for 1 and 2 local worker processes ("processes" executor, streaming to a Zarr store in a
@@ -78,7 +78,7 @@ def _peak_mb() -> float:
 
 
 def _run(study, workers: int, root: str, tag: str) -> dict:
-    from drillopt.montecarlo import run_montecarlo
+    from drillopt.uq.montecarlo import run_montecarlo
 
     store = os.path.join(root, f"{tag}.zarr")
     shutil.rmtree(store, ignore_errors=True)
@@ -128,10 +128,10 @@ def main() -> None:
     ap.add_argument("--sigma", type=float, default=5e3)
     args = ap.parse_args()
 
-    from drillopt.caseio import load_case
-    from drillopt.dynamics.simulate import simulator
+    from drillopt.dynamics.simulator import simulator
     from drillopt.dynamics.system import DynamicsOptions
-    from drillopt.montecarlo import MonteCarloStudy
+    from drillopt.io.casefile import load_case
+    from drillopt.uq.montecarlo import MonteCarloStudy
 
     case = load_case("ritto2009")
     opts = DynamicsOptions(t_end=args.t_end)

@@ -48,7 +48,7 @@ PANELS = (
 
 def _run(case, model, opts):
     """Simulate; a run stopped by non-convergence or divergence returns what it computed."""
-    from drillopt.dynamics.simulate import SimulationError, simulator
+    from drillopt.dynamics.simulator import SimulationError, simulator
 
     t0 = time.perf_counter()
     sim = simulator(case, opts, model=model)
@@ -106,11 +106,11 @@ def _compare(lin, nl, threshold: float) -> dict:
 
 
 def _plots(runs: dict, out: pathlib.Path, tag: str, title: str) -> list[str]:
-    from drillopt.plotting import _pyplot
+    from drillopt.io.figures import new_figure
 
-    plt = _pyplot()
     names = []
-    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    fig = new_figure((10, 9))
+    axes = fig.subplots(4, 1, sharex=True)
     for ax, (key, scale, label) in zip(axes, PANELS, strict=True):
         for name, (res, _) in runs.items():
             m = _valid(res)
@@ -123,10 +123,10 @@ def _plots(runs: dict, out: pathlib.Path, tag: str, title: str) -> list[str]:
     fig.tight_layout()
     name = f"{tag}_bit.png"
     fig.savefig(out / name, dpi=110)
-    plt.close(fig)
     names.append(name)
 
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    fig = new_figure((10, 6))
+    axes = fig.subplots(2, 1, sharex=True)
     for name_, (res, _) in runs.items():
         m = _valid(res)
         t = res.time[:m]
@@ -142,7 +142,6 @@ def _plots(runs: dict, out: pathlib.Path, tag: str, title: str) -> list[str]:
     fig.tight_layout()
     name = f"{tag}_lateral.png"
     fig.savefig(out / name, dpi=110)
-    plt.close(fig)
     names.append(name)
     return names
 
@@ -212,10 +211,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out-dir", default="out/full_nonlinear")
     args = ap.parse_args(argv)
 
-    from drillopt.caseio import load_case
     from drillopt.dynamics.system import DynamicsOptions
-    from drillopt.model import build_model
-    from drillopt.units import parse_quantity
+    from drillopt.io.casefile import load_case
+    from drillopt.io.units import parse_quantity
+    from drillopt.reduced.model import build_model
 
     ecc = parse_quantity(args.eccentricity, "m", "--eccentricity", example="5 mm")
     out = pathlib.Path(args.out_dir)

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # worker processes re-import this file: keep its top level light
-    from drillopt.montecarlo import MonteCarloResult, MonteCarloStudy
+    from drillopt.uq.montecarlo import MonteCarloResult, MonteCarloStudy
 
 #: what the seed reports for sigma = 5 kN (MODEL.md section 9): (mean, max) dispersion, None when
 #: the seed does not give it
@@ -116,7 +116,7 @@ def dispersion_table(summaries: dict[float, dict]) -> str:
 
 
 def gauss_table(study: MonteCarloStudy, mc: MonteCarloResult, n_max: int) -> tuple[str, dict]:
-    from drillopt.montecarlo import gauss_expectation
+    from drillopt.uq.montecarlo import gauss_expectation
 
     met = mc.metrics()
     ok = mc.ok
@@ -234,9 +234,9 @@ def main(argv=None) -> int:
     ap.add_argument("--resume", action="store_true")
     args = ap.parse_args(argv)
 
-    from drillopt.caseio import load_case
     from drillopt.dynamics.system import DynamicsOptions
-    from drillopt.montecarlo import MonteCarloStudy, run_montecarlo
+    from drillopt.io.casefile import load_case
+    from drillopt.uq.montecarlo import MonteCarloStudy, run_montecarlo
 
     case = load_case("ritto2009")
     out = Path(args.out_dir)

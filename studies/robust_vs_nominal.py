@@ -35,7 +35,8 @@ def main(argv=None) -> int:
 
     import dataclasses
 
-    from drillopt.cli_optim import _clean, _load, compare_table
+    from drillopt.cli.common import json_clean, load_study_arg
+    from drillopt.cli.compare import compare_table
     from drillopt.optim.formulation import exact_report
     from drillopt.optim.plots import write_figures
     from drillopt.optim.problem import ScenarioEvaluator
@@ -46,7 +47,7 @@ def main(argv=None) -> int:
 
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    study = _load(args.study)
+    study = load_study_arg(args.study)
     cmp = compare(study, workers=args.workers, verify=not args.no_grid, log=log)
     report = [compare_table(cmp), ""]
     sc = study.scenarios
@@ -61,7 +62,7 @@ def main(argv=None) -> int:
         scp, _ = optimize(study, nominal=False, solver="scp")
         ip = cmp["robust"]["in_sample"]["expected_rop_m_per_s"]
         sp = scp.report["expected_rop_m_per_s"]
-        cmp["scp_robust"] = _clean(scp.to_dict())
+        cmp["scp_robust"] = json_clean(scp.to_dict())
         report.append(
             f"SCP on the robust problem: {scp.status} after {scp.iterations} iterations, "
             f"{scp.wall_time_s:.0f} s; E[ROP] {sp * 3600:.4f} m/h against Ipopt's "
@@ -97,7 +98,7 @@ def main(argv=None) -> int:
     text = "\n".join(report)
     print(text)
     (out / "report.md").write_text(text + "\n")
-    (out / "compare.json").write_text(json.dumps(_clean(cmp), indent=2))
+    (out / "compare.json").write_text(json.dumps(json_clean(cmp), indent=2))
     return 0
 
 

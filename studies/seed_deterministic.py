@@ -23,11 +23,11 @@ import time
 
 import numpy as np
 
-from drillopt.caseio import load_case
-from drillopt.dynamics.simulate import simulate
+from drillopt.dynamics.results import Result
+from drillopt.dynamics.simulator import simulate
 from drillopt.dynamics.system import DynamicsOptions
-from drillopt.model import build_model
-from drillopt.results import Result
+from drillopt.io.casefile import load_case
+from drillopt.reduced.model import build_model
 
 RPM = 60 / (2 * math.pi)
 

@@ -14,8 +14,8 @@ import argparse
 import json
 import pathlib
 
-from drillopt.caseio import load_case
-from drillopt.model import build_model, summarize
+from drillopt.io.casefile import load_case
+from drillopt.reduced.model import build_model, summarize
 
 
 def convergence_table(refinements=(1, 2, 4)) -> list[dict]:
@@ -71,7 +71,7 @@ def main() -> None:
     rows = convergence_table()
     print(format_table(rows))
     if args.plot_dir:
-        from drillopt.plotting import plot_modes
+        from drillopt.reduced.plots import plot_modes
 
         args.plot_dir.mkdir(parents=True, exist_ok=True)
         for r in rows:

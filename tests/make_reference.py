@@ -8,8 +8,8 @@ frequencies against the stepped rod and shaft (tests/test_seed.py), mode types b
 import json
 import pathlib
 
-from drillopt.caseio import load_case
-from drillopt.model import build_model, summarize
+from drillopt.io.casefile import load_case
+from drillopt.reduced.model import build_model, summarize
 
 PATH = pathlib.Path(__file__).parent / "data" / "ritto2009_reference.json"
 

@@ -16,8 +16,8 @@ try:
 except ModuleNotFoundError:  # pragma: no cover - python 3.10
     import tomli as tomllib
 
-from drillopt.case import Case, Material
-from drillopt.caseio import (
+from drillopt.io.case import Case, Material
+from drillopt.io.casefile import (
     CaseError,
     builtin_cases,
     case_to_dict,
@@ -26,7 +26,7 @@ from drillopt.caseio import (
     mesh_nodes,
     save_case,
 )
-from drillopt.units import UnitError, parse_quantity, to_unit
+from drillopt.io.units import UnitError, parse_quantity, to_unit
 
 LBF = 4.4482216152605  # N
 GALLON = 3.785411784e-3  # m3

@@ -13,8 +13,8 @@ try:
 except ModuleNotFoundError:  # pragma: no cover - python 3.10
     import tomli as tomllib
 
-from drillopt.case import ModelOptions
-from drillopt.caseio import CaseError, case_to_dict, dumps_toml, load_case, save_case
+from drillopt.io.case import ModelOptions
+from drillopt.io.casefile import CaseError, case_to_dict, dumps_toml, load_case, save_case
 
 
 @pytest.fixture
@@ -199,7 +199,7 @@ def test_refined_case_keeps_the_model_options() -> None:
 
 def test_model_options_validate_themselves():
     """ModelOptions built in code refuse bad values (not only on reload)."""
-    from drillopt.case import ModelOptions
+    from drillopt.io.case import ModelOptions
 
     with pytest.raises(ValueError, match=r"model.kinematics: got 'exact'"):
         ModelOptions(kinematics="exact")

@@ -31,7 +31,7 @@ def test_modes_table_and_plot(tmp_path, capsys):
 
 
 def test_modes_case_file_and_refine(tmp_path, capsys):
-    from drillopt.caseio import load_case, save_case
+    from drillopt.io.casefile import load_case, save_case
 
     path = tmp_path / "mine.toml"
     save_case(load_case("ritto2009"), path)
@@ -41,7 +41,7 @@ def test_modes_case_file_and_refine(tmp_path, capsys):
 
 def test_bad_case_is_a_clear_error(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
-    from drillopt.caseio import case_to_dict, dumps_toml, load_case
+    from drillopt.io.casefile import case_to_dict, dumps_toml, load_case
 
     d = case_to_dict(load_case("ritto2009"))
     d["sections"][1]["inner_diameter"] = "0.3 m"

@@ -18,12 +18,12 @@ try:
 except ModuleNotFoundError:  # pragma: no cover - python 3.10
     import tomli as tomllib
 
-from drillopt.case import ModelOptions
-from drillopt.caseio import dumps_toml, load_case
 from drillopt.cli import main
+from drillopt.dynamics.results import Result
 from drillopt.dynamics.system import DynamicsOptions
-from drillopt.montecarlo import MonteCarloResult, MonteCarloStudy, run_montecarlo
-from drillopt.results import Result
+from drillopt.io.case import ModelOptions
+from drillopt.io.casefile import dumps_toml, load_case
+from drillopt.uq.montecarlo import MonteCarloResult, MonteCarloStudy, run_montecarlo
 
 #: 50 steps of 2 ms on the CasADi virtual machine (a nonlinear build takes about 2 s)
 VM = ["--t-end", "0.1", "--quiet", "--no-compile"]

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from drillopt.caseio import load_case
-from drillopt.cli import _Progress, main
-from drillopt.results import Result
+from drillopt.cli import main
+from drillopt.cli.common import RunProgress
+from drillopt.dynamics.results import Result
+from drillopt.io.casefile import load_case
 
 SHORT = ["--t-end", "1", "--quiet"]
 VM = [*SHORT, "--no-compile"]
@@ -176,7 +177,7 @@ def test_bad_value_names_option_and_value(capsys, option, value, hint):
 
 
 def test_divergence_saves_the_partial_result(tmp_path, capsys, monkeypatch):
-    import drillopt.dynamics.simulate as sim
+    import drillopt.dynamics.simulator as sim
 
     monkeypatch.setattr(sim, "DIVERGENCE_LIMIT", 1e-300)  # every state "diverges" at once
     nc = tmp_path / "partial.nc"
@@ -190,7 +191,7 @@ def test_divergence_saves_the_partial_result(tmp_path, capsys, monkeypatch):
 
 def test_progress_lines():
     stream = io.StringIO()  # not a terminal: whole lines
-    prog = _Progress(stream, delay=0.0)
+    prog = RunProgress(stream, delay=0.0)
     prog.interval = 0.0
     for t in np.arange(1, 5):
         prog(float(t), 4.0)
@@ -198,5 +199,5 @@ def test_progress_lines():
     assert len(lines) == 4
     assert "4.000 / 4 s" in lines[-1] and "100.0 %" in lines[-1] and "wall" in lines[-1]
     quiet = io.StringIO()
-    _Progress(quiet, delay=60.0)(1.0, 4.0)  # short runs print nothing
+    RunProgress(quiet, delay=60.0)(1.0, 4.0)  # short runs print nothing
     assert quiet.getvalue() == ""

@@ -6,7 +6,7 @@
    the fall-backs to the virtual machine.
 3. CasADi's derivatives of a short run against central finite differences (with a study of the
    finite-difference error that picks the step).
-4. :class:`drillopt.results.Result`: NetCDF round trip and the stick-slip metrics.
+4. :class:`drillopt.dynamics.results.Result`: NetCDF round trip and the stick-slip metrics.
 5. Errors: bad options, a diverging run, a step that does not converge.
 
 Numbers quoted in comments were measured on the seed case (ritto2009, 32 modes).
@@ -27,15 +27,15 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from drillopt.caseio import load_case
 from drillopt.dynamics.compile import compiled, find_compiler
 from drillopt.dynamics.forces import bit_rock, contact
 from drillopt.dynamics.newmark import BETA, CONSTANTS, build_functions
 from drillopt.dynamics.reference import NumpyReference
-from drillopt.dynamics.simulate import SimulationError, simulate, simulator
+from drillopt.dynamics.results import Result, stick_slip_metrics
+from drillopt.dynamics.simulator import SimulationError, simulate, simulator
 from drillopt.dynamics.system import DynamicsOptions, reduced_system
-from drillopt.model import build_model
-from drillopt.results import Result, stick_slip_metrics
+from drillopt.io.casefile import load_case
+from drillopt.reduced.model import build_model
 
 EPS = np.finfo(float).eps
 #: CasADi against NumPy for one evaluation (setup, step, forces), relative to the scale of the

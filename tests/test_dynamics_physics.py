@@ -28,15 +28,15 @@ import pytest
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
-from drillopt.case import Basis, Borehole, Damping
-from drillopt.caseio import load_case
 from drillopt.dynamics.forces import bit_rock, steady_rop
 from drillopt.dynamics.newmark import CONSTANTS
-from drillopt.dynamics.simulate import simulator
+from drillopt.dynamics.simulator import simulator
 from drillopt.dynamics.system import DynamicsOptions, reduced_system
 from drillopt.fe.mesh import DOF
-from drillopt.model import build_model
-from drillopt.modes import system_matrices
+from drillopt.io.case import Basis, Borehole, Damping
+from drillopt.io.casefile import load_case
+from drillopt.reduced.model import build_model
+from drillopt.reduced.modes import system_matrices
 
 RPM = 2 * math.pi / 60
 

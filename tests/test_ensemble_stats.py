@@ -7,7 +7,7 @@ import re
 import numpy as np
 import pytest
 
-from drillopt.ensemble import (
+from drillopt.uq.ensemble import (
     DISPLAY_UNITS,
     LABELS,
     EnsembleStatistics,

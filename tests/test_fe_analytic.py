@@ -1,6 +1,6 @@
 """Finite-element model against closed-form references (MODEL.md sections 2-5 and 7).
 
-Every test builds its case from the dataclasses of :mod:`drillopt.case`, imposes the boundary
+Every test builds its case from the dataclasses of :mod:`drillopt.io.case`, imposes the boundary
 conditions of its reference by selecting DOF subsets of the assembled matrices, and solves the
 dense eigenproblem with ``scipy.linalg.eigh``. Mesh-convergence tests refine the mesh by 2 three
 times and check (a) that the observed order log2(e_h / e_{h/2}) is the order the element should
@@ -27,7 +27,8 @@ import scipy.linalg as sla
 from scipy.optimize import brentq
 from scipy.special import jv
 
-from drillopt.case import (
+from drillopt.fe import DOF, assemble
+from drillopt.io.case import (
     BitRock,
     Borehole,
     Case,
@@ -40,9 +41,8 @@ from drillopt.case import (
     Section,
     Stabilizer,
 )
-from drillopt.fe import DOF, assemble
-from drillopt.modes import compute_modes, reduce, system_matrices
-from drillopt.prestress import (
+from drillopt.reduced.modes import compute_modes, reduce, system_matrices
+from drillopt.reduced.prestress import (
     critical_bit_force,
     effective_axial_force,
     hook_load,

@@ -1,7 +1,7 @@
 """Monte Carlo studies of the random weight-on-hook (MODEL.md sections 8-9).
 
-1. :class:`drillopt.scenarios.ScenarioRunner`: a scenario's numbers do not depend on the batch it
-   is in; against :func:`drillopt.dynamics.simulate.simulate` (a known failure by one ulp in the
+1. :class:`drillopt.uq.scenarios.ScenarioRunner`: a scenario's numbers do not depend on the batch it
+   is in; against :func:`drillopt.dynamics.simulator.simulate` (a known failure by one ulp in the
    last steps, see test_scenario_equals_simulate); metrics, hook load, bad inputs.
 2. Failures: scenarios that diverge or do not converge are reported and do not touch the others.
 3. The same seed gives the same numbers on every executor ("serial", "processes", "dask") and
@@ -9,7 +9,7 @@
 4. Kill and resume: a partial study (``max_batches``, a SIGKILLed ``drillopt montecarlo``) resumed
    gives the store of an uninterrupted run, bit for bit; resuming another study is refused.
 5. Ctrl-C (KeyboardInterrupt in the progress callback): StudyInterrupted, then resume.
-6. :class:`drillopt.montecarlo.MonteCarloResult`: load, xarray, statistics, summary.
+6. :class:`drillopt.uq.montecarlo.MonteCarloResult`: load, xarray, statistics, summary.
 7. ``drillopt montecarlo``: JSON report, figures, bad input.
 
 Comparisons are exact (``np.array_equal``, NaN-aware, same dtype): the numbers of a realisation
@@ -33,20 +33,20 @@ import pytest
 import xarray as xr
 import zarr
 
-from drillopt.caseio import load_case
 from drillopt.cli import main
-from drillopt.dynamics.simulate import SimulationError, simulate, simulator
+from drillopt.dynamics.results import series_metrics
+from drillopt.dynamics.simulator import SimulationError, simulate, simulator
 from drillopt.dynamics.system import DynamicsOptions
-from drillopt.ensemble import ensemble_statistics
-from drillopt.montecarlo import (
+from drillopt.io.casefile import load_case
+from drillopt.uq.ensemble import ensemble_statistics
+from drillopt.uq.laws import HookLoadBeta
+from drillopt.uq.montecarlo import (
     MonteCarloResult,
     MonteCarloStudy,
     StudyInterrupted,
     run_montecarlo,
 )
-from drillopt.results import series_metrics
-from drillopt.scenarios import METRICS, SERIES, STATUS, ScenarioRunner
-from drillopt.uncertainty import HookLoadBeta
+from drillopt.uq.scenarios import METRICS, SERIES, STATUS, ScenarioRunner
 
 REPO = Path(__file__).resolve().parents[1]
 PNG = b"\x89PNG\r\n\x1a\n"

@@ -14,11 +14,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drillopt.caseio import load_case
 from drillopt.dynamics.compile import find_compiler
-from drillopt.dynamics.simulate import simulator
+from drillopt.dynamics.simulator import simulator
 from drillopt.dynamics.system import DynamicsOptions
-from drillopt.model import build_model
+from drillopt.io.casefile import load_case
+from drillopt.reduced.model import build_model
 
 #: a private code-generation cache for this module (tests/conftest.py)
 pytestmark = pytest.mark.usefixtures("private_codegen_cache")

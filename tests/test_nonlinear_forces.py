@@ -19,12 +19,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from drillopt.caseio import load_case
 from drillopt.fe import nonlinear_reference as ref
 from drillopt.fe.assembly import assemble
 from drillopt.fe.mesh import DOF, NDOF_NODE
 from drillopt.fe.nonlinear import nonlinear_data, nonlinear_functions
-from drillopt.model import build_model
+from drillopt.io.casefile import load_case
+from drillopt.reduced.model import build_model
 from tests.test_fe_analytic import tube_case
 
 EPS = np.finfo(float).eps

@@ -6,7 +6,7 @@
    smooth one (90 kN, 180 rpm).
 2. The scenario rules' derivatives w.r.t. the bit force (Gauss-Jacobi and sample average with
    common random numbers; sigma and delta given), and the rules against
-   :class:`drillopt.uncertainty.HookLoadBeta`.
+   :class:`drillopt.uq.laws.HookLoadBeta`.
 3. The chain rule of :class:`drillopt.optim.problem.ScenarioEvaluator` through the Beta
    scenarios (robust Gauss, sample rule, nominal), the weights' gradients, the limit gradients
    and the gradients of :class:`drillopt.optim.formulation.Formulation` (objective with a risk
@@ -60,12 +60,11 @@ try:
 except ModuleNotFoundError:  # pragma: no cover - python 3.10
     import tomli as tomllib
 
-from drillopt.caseio import load_case
 from drillopt.dynamics.compile import compiled
 from drillopt.dynamics.newmark import build_functions
 from drillopt.dynamics.system import DynamicsOptions, reduced_system
 from drillopt.fe.fluid import fluid_state
-from drillopt.model import build_model
+from drillopt.io.casefile import load_case
 from drillopt.optim.formulation import Formulation
 from drillopt.optim.problem import CriticalBitForce, ScenarioEvaluator
 from drillopt.optim.quantities import (
@@ -76,9 +75,10 @@ from drillopt.optim.quantities import (
     quantity_function,
 )
 from drillopt.optim.rules import common_uniforms, gauss_scenarios, sample_scenarios
-from drillopt.optstudy import Limit, load_study
-from drillopt.prestress import critical_bit_force
-from drillopt.uncertainty import HookLoadBeta
+from drillopt.optim.study import Limit, load_study
+from drillopt.reduced.model import build_model
+from drillopt.reduced.prestress import critical_bit_force
+from drillopt.uq.laws import HookLoadBeta
 
 EPS = np.finfo(float).eps
 RPM = 2.0 * math.pi / 60.0

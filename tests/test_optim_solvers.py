@@ -30,14 +30,14 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from drillopt.caseio import load_case
+from drillopt.io.casefile import load_case
 from drillopt.optim.formulation import ROP_SCALE, Formulation
 from drillopt.optim.ipopt import FEASIBILITY_TOL, SolveResult, solve_ipopt
 from drillopt.optim.problem import CHANCE_WIDTH, Evaluation
 from drillopt.optim.quantities import QUANTITIES
 from drillopt.optim.rules import ScenarioSet
 from drillopt.optim.scp import solve_scp
-from drillopt.optstudy import Limit
+from drillopt.optim.study import Limit
 
 RPM = 2.0 * math.pi / 60.0  # rad/s
 #: bounds of z = (f_c N, U_in m/s, Omega rad/s): the defaults of OPTIMIZATION.md

@@ -1,4 +1,4 @@
-"""Tests of the study files of the robust setpoint optimisation (drillopt.optstudy)."""
+"""Tests of the study files of the robust setpoint optimisation (drillopt.optim.study)."""
 
 from __future__ import annotations
 
@@ -19,9 +19,9 @@ try:
 except ModuleNotFoundError:  # pragma: no cover - python 3.10
     import tomli as tomllib
 
-from drillopt.caseio import case_to_dict, dumps_toml, load_case, save_case
 from drillopt.dynamics.system import PARAMETERS, DynamicsOptions
-from drillopt.optstudy import (
+from drillopt.io.casefile import case_to_dict, dumps_toml, load_case, save_case
+from drillopt.optim.study import (
     DECISIONS,
     LIMITS,
     Decision,
@@ -33,7 +33,7 @@ from drillopt.optstudy import (
     save_study,
     study_to_dict,
 )
-from drillopt.uncertainty import max_sigma
+from drillopt.uq.laws import max_sigma
 
 STUDY_FILE = Path(__file__).resolve().parents[1] / "studies" / "robust_vs_nominal.toml"
 RPM = 2.0 * math.pi / 60.0  # rad/s

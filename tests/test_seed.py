@@ -8,10 +8,10 @@ import pytest
 import scipy.linalg as sla
 from scipy.optimize import brentq
 
-from drillopt.caseio import load_case
 from drillopt.fe import DOF, assemble
-from drillopt.model import build_model, summarize
-from drillopt.modes import basis_frequency_error
+from drillopt.io.casefile import load_case
+from drillopt.reduced.model import build_model, summarize
+from drillopt.reduced.modes import basis_frequency_error
 
 REFERENCE = pathlib.Path(__file__).parent / "data" / "ritto2009_reference.json"
 
@@ -51,7 +51,7 @@ def test_critical_bit_force(seed, summary):
     # MODEL.md section 5: an Euler-Bernoulli check puts f_c,cr at about 103-105 kN
     assert 103e3 <= summary.critical_bit_force_no_flow_n <= 105e3
     eb = assemble(seed, shear=False)
-    from drillopt.prestress import critical_bit_force
+    from drillopt.reduced.prestress import critical_bit_force
 
     f_eb = critical_bit_force(eb, eb.fluid(0.0))
     assert 103e3 <= f_eb <= 105e3

@@ -9,10 +9,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drillopt.caseio import load_case
 from drillopt.fe import assemble
 from drillopt.fe.symbolic import symbolic_energies, symbolic_matrices
-from drillopt.prestress import effective_axial_force
+from drillopt.io.casefile import load_case
+from drillopt.reduced.prestress import effective_axial_force
 
 #: round-off level of sums of O(100) terms of the element integrals
 TOL = 1e-12

@@ -12,8 +12,8 @@ import pytest
 from scipy import integrate, stats
 from scipy.optimize import brentq
 
-from drillopt.caseio import load_case
-from drillopt.uncertainty import HookLoadBeta, beta_parameters, max_sigma, realisation_rng
+from drillopt.io.casefile import load_case
+from drillopt.uq.laws import HookLoadBeta, beta_parameters, max_sigma, realisation_rng
 
 W1, W2, W0 = 408e3, 1078e3, 978e3  # the seed's support and mean hook load (N)
 SPAN = W2 - W1

@@ -1,7 +1,7 @@
 """The reduced nonlinear system in plain NumPy data (MODEL.md sections 6-7).
 
 :class:`ReducedSystem` gathers everything the time integration needs from a case and its
-:class:`~drillopt.modes.ReducedModel`: the matrix pieces, the rows of the basis at the bit, the top
+:class:`~drillopt.reduced.modes.ReducedModel`: the matrix pieces, the rows of the basis at the bit, the top
 and every node, the bit-rock and contact constants, and the options that shape the equations.
 It holds no CasADi object, so it pickles and is shared by the symbolic step
 (:mod:`drillopt.dynamics.newmark`) and the NumPy reference (:mod:`drillopt.dynamics.reference`).
@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drillopt.case import Case
 from drillopt.fe.mesh import DOF
 from drillopt.fe.nonlinear import KINEMATICS, NonlinearData, nonlinear_data
-from drillopt.modes import ReducedModel
+from drillopt.io.case import Case
+from drillopt.reduced.modes import ReducedModel
 
 #: Order of the parameter vector p of every dynamics Function.
 PARAMETERS = ("bit_force", "inlet_velocity", "rotary_speed", "hook_load_deviation")

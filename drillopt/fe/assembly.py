@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from drillopt.case import Case
 from drillopt.fe.elements import ElementPatterns, element_patterns
 from drillopt.fe.fluid import FluidState, fluid_state
 from drillopt.fe.mesh import DOF, Mesh, build_mesh
+from drillopt.io.case import Case
 
 
 @dataclass

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.case import Section
 from drillopt.fe.mesh import DOF
 from drillopt.fe.shape import gauss_points, shape_rows
+from drillopt.io.case import Section
 
 
 def shear_parameter(section: Section, le: float, shear: bool = True) -> float:

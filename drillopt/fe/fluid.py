@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.case import Case
 from drillopt.fe.mesh import Mesh
+from drillopt.io.case import Case
 
 
 @dataclass(frozen=True)

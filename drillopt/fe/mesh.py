@@ -14,7 +14,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from drillopt.case import Case, Section
+from drillopt.io.case import Case, Section
 
 
 class DOF(IntEnum):

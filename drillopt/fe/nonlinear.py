@@ -68,10 +68,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.case import KINEMATICS, Case, Section
 from drillopt.fe.elements import shear_parameter
 from drillopt.fe.mesh import DOF, build_mesh
 from drillopt.fe.shape import gauss_points, shape_rows
+from drillopt.io.case import KINEMATICS, Case, Section
 
 #: Field values needed at each Gauss point: u', theta_x, theta_x', v', w', theta_y, theta_z,
 #: theta_y', theta_z'.

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from drillopt.case import Case
 from drillopt.fe.mesh import DOF
 from drillopt.fe.nonlinear import NONLINEAR_GAUSS_POINTS, check_kinematics, element_gauss_points
+from drillopt.io.case import Case
 
 _H = 1e-30  # complex step
 

@@ -37,10 +37,10 @@ from drillopt.dynamics.compile import compiled
 from drillopt.dynamics.newmark import build_functions
 from drillopt.dynamics.system import reduced_system
 from drillopt.fe.fluid import fluid_state
-from drillopt.model import build_model
 from drillopt.optim.quantities import QUANTITIES, Window, jacobian_function, quantity_function
 from drillopt.optim.rules import ScenarioSet, nominal_scenarios, scenario_rule
-from drillopt.prestress import critical_bit_force
+from drillopt.reduced.model import build_model
+from drillopt.reduced.prestress import critical_bit_force
 
 #: the per-scenario limit quantity of each limit (smooth for the solvers, exact for reports)
 LIMIT_QUANTITY = {

@@ -8,7 +8,7 @@ Both rules return the derivatives d dW_k / d f_c and d w_k / d f_c (OPTIMIZATION
 
 - :func:`gauss_scenarios`: the n-point Gauss-Jacobi rule (nodes z_k of the standardised variable,
   eigenvalues of the closed-form Jacobi matrix J(alpha, beta) of
-  :meth:`drillopt.uncertainty.HookLoadBeta.gauss_nodes`; dW_k = sigma z_k). The derivatives are
+  :meth:`drillopt.uq.laws.HookLoadBeta.gauss_nodes`; dW_k = sigma z_k). The derivatives are
   exact: dJ/df_c by CasADi's algorithmic differentiation of the closed-form entries, then first-
   order perturbation of the symmetric eigenproblem, dz_k = v_k^T dJ v_k and
   dv_k = sum_{j != k} (v_j^T dJ v_k) / (z_k - z_j) v_j, weights w_k = v_k[0]^2.
@@ -33,7 +33,7 @@ from scipy.linalg import eigh_tridiagonal
 
 # MODEL.md section 8: alpha, beta of (w1, w2, w0, sigma); arithmetic only, so it also builds
 # the CasADi expressions differentiated here
-from drillopt.uncertainty import _alpha_beta
+from drillopt.uq.laws import _alpha_beta
 
 
 @dataclass
@@ -66,7 +66,7 @@ class ScenarioSet:
 
 def _jacobi_entries(alpha, beta, n: int):
     """Diagonal and off-diagonal of the Jacobi matrix of the standardised Beta variable
-    (the closed form of :func:`drillopt.uncertainty._beta_gauss_standardised`)."""
+    (the closed form of :func:`drillopt.uq.laws._beta_gauss_standardised`)."""
     c = alpha + beta
     diag = []
     for k in range(n):
@@ -256,7 +256,7 @@ def sample_scenarios(
 
 
 def scenario_rule(study) -> Callable[[float], ScenarioSet]:
-    """f_c -> ScenarioSet for a :class:`drillopt.optstudy.Study` (its rule, n, seed, sigma)."""
+    """f_c -> ScenarioSet for a :class:`drillopt.optim.study.Study` (its rule, n, seed, sigma)."""
     case = study.case
     w1, w2 = case.hook_load.minimum, case.hook_load.maximum
     unc = study.uncertainty

@@ -33,7 +33,7 @@ def _rpm(omega: float) -> float:
 
 def setpoint_dict(z, case) -> dict[str, float]:
     """A setpoint in SI and in the units a driller reads."""
-    from drillopt.units import to_unit
+    from drillopt.io.units import to_unit
 
     f_c, u, omega = (float(v) for v in z)
     q = u * case.sections[0].inner_area
@@ -182,7 +182,7 @@ def out_of_sample(
     compiler: str | None = "auto",
 ) -> dict[str, Any]:
     """The setpoint z on a fresh Monte Carlo set (module docstring); plain data."""
-    from drillopt.montecarlo import MonteCarloStudy, run_montecarlo
+    from drillopt.uq.montecarlo import MonteCarloStudy, run_montecarlo
 
     v = study.verification
     n = v.out_of_sample if samples is None else int(samples)
@@ -209,8 +209,8 @@ def out_of_sample(
     wob = met["max_wob_n"][ok]
     lim = {lm.name: lm for lm in study.limits}
     from drillopt.fe.fluid import fluid_state
-    from drillopt.model import build_model
     from drillopt.optim.problem import CriticalBitForce
+    from drillopt.reduced.model import build_model
 
     model = build_model(study.case)
     if crit is None:

@@ -4,7 +4,7 @@ The hook load is the random variable
 
     W_0 = w_1 (1 - X) + w_2 X,    X in ]0, 1[,
 
-with support ]w_1, w_2[ given by the case (:class:`drillopt.case.HookLoadSupport`). With the
+with support ]w_1, w_2[ given by the case (:class:`drillopt.io.case.HookLoadSupport`). With the
 available information (support ]0, 1[, mean, E{ln X} and E{ln(1 - X)} finite) the
 maximum-entropy density of X is Beta(alpha, beta) (MODEL.md section 8, seed eqs. 24-37). With the
 normalised mean and the dispersions
@@ -312,7 +312,7 @@ class HookLoadBeta:
 
         Parameters
         ----------
-        case : drillopt.case.Case
+        case : drillopt.io.case.Case
             Supplies w1 = ``case.hook_load.minimum``, w2 = ``case.hook_load.maximum`` and
             f_c = ``case.operating_point.bit_force`` (N).
         sigma : float, optional

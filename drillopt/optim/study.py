@@ -5,17 +5,17 @@ their bounds, the uncertainty of the hook load, the simulation window, the rule 
 expectation over W_0, the objective, the limits, the solver settings and the verification of
 an optimum. Quantities are strings with units (``"80 kN"``, ``"120 rpm"``, ``"500 gpm"``),
 dimensionless values plain numbers. :func:`load_study` converts them to SI with
-:mod:`drillopt.units`, checks every field (and the bounds against the case) and builds a
+:mod:`drillopt.io.units`, checks every field (and the bounds against the case) and builds a
 :class:`Study`; every problem found is reported at once in a single :class:`StudyError`, one
 line per problem, in the form ``field.path: got VALUE, expected WHAT`` (as
-:class:`drillopt.caseio.CaseError`). :func:`save_study` writes a study back with SI strings so
+:class:`drillopt.io.casefile.CaseError`). :func:`save_study` writes a study back with SI strings so
 that it loads back to an equal study. ``studies/robust_vs_nominal.toml`` is the shipped study
 of the seed case and documents every field.
 
 Schema (defaults in parentheses; ``[decision]`` and ``[uncertainty]`` have no defaults):
 
 - ``name`` (required), ``description`` (``""``): text.
-- ``case`` (required): a built-in case name (:func:`drillopt.caseio.builtin_cases`), a path to
+- ``case`` (required): a built-in case name (:func:`drillopt.io.casefile.builtin_cases`), a path to
   a case file (a relative path is relative to the study file's directory, or to the working
   directory for a study given as a mapping) or an inline table in the case-file schema. Its
   problems are reported under ``case``.
@@ -85,8 +85,9 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on python 3.10 only
     import tomli as tomllib
 
-from drillopt.case import Case
-from drillopt.caseio import (  # the case files' message helpers, shared
+from drillopt.dynamics.system import PARAMETERS, DynamicsOptions
+from drillopt.io.case import Case
+from drillopt.io.casefile import (  # the case files' message helpers, shared
     _ABSENT,
     CaseError,
     _fmt,
@@ -98,9 +99,8 @@ from drillopt.caseio import (  # the case files' message helpers, shared
     dumps_toml,
     load_case,
 )
-from drillopt.dynamics.system import PARAMETERS, DynamicsOptions
-from drillopt.uncertainty import HookLoadBeta, max_sigma
-from drillopt.units import UnitError, describe_dimension, parse_quantity, to_unit
+from drillopt.io.units import UnitError, describe_dimension, parse_quantity, to_unit
+from drillopt.uq.laws import HookLoadBeta, max_sigma
 
 __all__ = [
     "DECISIONS",
@@ -256,7 +256,7 @@ class ScenarioRule:
     ----------
     rule : str
         ``"gauss"``: the n-point Gauss-Jacobi rule of the Beta law
-        (:meth:`drillopt.uncertainty.HookLoadBeta.gauss_nodes`); ``"sample"``: the sample
+        (:meth:`drillopt.uq.laws.HookLoadBeta.gauss_nodes`); ``"sample"``: the sample
         average over n draws with common random numbers.
     n : int
         Number of nodes or draws, >= 1.
@@ -392,7 +392,7 @@ class Study:
         Study name.
     description : str
         Free text.
-    case : drillopt.case.Case
+    case : drillopt.io.case.Case
         The loaded case (string, hole, fluid, bit, hook-load support ]w_1, w_2[).
     bit_force, inlet_velocity, rotary_speed : Decision
         The decisions (:attr:`decisions` gives them in the model's order).
@@ -528,7 +528,7 @@ class Study:
         Returns
         -------
         dict
-            ``name``, ``description``, ``source``, ``case`` (:func:`drillopt.caseio.case_to_dict`),
+            ``name``, ``description``, ``source``, ``case`` (:func:`drillopt.io.casefile.case_to_dict`),
             ``decisions`` (name -> lower, upper, start, unit, given_as, in the order of
             :data:`DECISIONS`), ``uncertainty``, ``simulation``, ``scenarios``, ``objective``,
             ``limits`` (name -> fields), ``solver`` and ``verification``.
@@ -1593,7 +1593,7 @@ def save_study(study: Study, path: str | os.PathLike[str]) -> Path:
     """
     path = Path(path)
     header = (
-        f"# drillopt study {study.name!r}, written by drillopt.optstudy.save_study.\n"
+        f"# drillopt study {study.name!r}, written by drillopt.optim.study.save_study.\n"
         "# All quantities are in SI units; see studies/robust_vs_nominal.toml for the meaning.\n"
     )
     path.write_text(header + dumps_toml(study_to_dict(study)), encoding="utf-8")

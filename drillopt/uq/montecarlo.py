@@ -1,10 +1,10 @@
 """Monte Carlo studies of the random weight-on-hook (MODEL.md sections 8-9).
 
 N realisations of the stochastic reduced equations: realisation k draws its hook load W_0,k from
-the maximum-entropy Beta law (:class:`drillopt.uncertainty.HookLoadBeta`) with its own generator,
+the maximum-entropy Beta law (:class:`drillopt.uq.laws.HookLoadBeta`) with its own generator,
 seeded from the study seed and k alone (``numpy.random.SeedSequence(seed, spawn_key=(k,))``), so
 the draws do not depend on how the realisations are split among batches and workers. Batches of
-``batch`` consecutive realisations are evaluated by :class:`drillopt.scenarios.ScenarioRunner`
+``batch`` consecutive realisations are evaluated by :class:`drillopt.uq.scenarios.ScenarioRunner`
 (one call of the compiled rollout mapped over the batch per chunk of steps) on an executor:
 
 - "serial": in this process;
@@ -20,8 +20,8 @@ batches not marked done: the end result is the same, bit for bit, as an uninterr
 Store layout (Zarr v3 group, readable with ``xarray.open_zarr``): attrs ``drillopt_study`` (the
 study's plain-data spec) and ``study_key`` (its hash); arrays ``time`` (T), ``hook_load``,
 ``hook_load_deviation``, ``status``, ``failure_time`` (N), one (N, T) array per series of
-:data:`drillopt.scenarios.SERIES` plus ``iterations``, one (N,) array per metric of
-:data:`drillopt.scenarios.METRICS` (prefixed ``metric_``), and ``batch_wall_time`` (batches).
+:data:`drillopt.uq.scenarios.SERIES` plus ``iterations``, one (N,) array per metric of
+:data:`drillopt.uq.scenarios.METRICS` (prefixed ``metric_``), and ``batch_wall_time`` (batches).
 """
 
 from __future__ import annotations
@@ -39,15 +39,15 @@ from typing import Any
 
 import numpy as np
 
-from drillopt.case import Case
-from drillopt.caseio import case_to_dict, load_case
 from drillopt.dynamics.system import DynamicsOptions
-from drillopt.mcworker import Runtime as _Runtime
-from drillopt.mcworker import init_worker as _init_worker
-from drillopt.mcworker import run_batch as _run_batch
-from drillopt.mcworker import runner as _runner  # noqa: F401
-from drillopt.scenarios import METRICS, SERIES, STATUS, ScenarioBatch, ScenarioRunner
-from drillopt.uncertainty import HookLoadBeta
+from drillopt.io.case import Case
+from drillopt.io.casefile import case_to_dict, load_case
+from drillopt.uq.laws import HookLoadBeta
+from drillopt.uq.scenarios import METRICS, SERIES, STATUS, ScenarioBatch, ScenarioRunner
+from drillopt.uq.worker import Runtime as _Runtime
+from drillopt.uq.worker import init_worker as _init_worker
+from drillopt.uq.worker import run_batch as _run_batch
+from drillopt.uq.worker import runner as _runner  # noqa: F401
 
 #: format version of the store
 STORE_VERSION = 1
@@ -564,7 +564,7 @@ class GaussExpectation:
     expectation : dict
         name -> sum_i weights_i metrics[name][i].
     status : numpy.ndarray
-        Status of each node's run (:data:`drillopt.scenarios.STATUS`).
+        Status of each node's run (:data:`drillopt.uq.scenarios.STATUS`).
     """
 
     nodes: np.ndarray
@@ -591,7 +591,7 @@ def gauss_expectation(
 ) -> GaussExpectation:
     """Expectations of the per-realisation metrics by Gauss-Jacobi quadrature of the Beta law.
 
-    The n nodes and weights come from :meth:`drillopt.uncertainty.HookLoadBeta.gauss_nodes`
+    The n nodes and weights come from :meth:`drillopt.uq.laws.HookLoadBeta.gauss_nodes`
     (exact for polynomials of degree 2n - 1 in W_0); each node is one deterministic run at
     dW = node - w_0, evaluated by ``runner`` (built from ``study`` if not given). The study's
     ``samples`` and ``seed`` are not used.
@@ -699,8 +699,8 @@ class MonteCarloResult:
         window: tuple[float, float] | None = None,
     ):
         """Mean, standard deviation, quantile envelopes and dispersion of one series over the
-        realisations that ran to the end (:func:`drillopt.ensemble.ensemble_statistics`)."""
-        from drillopt.ensemble import ensemble_statistics
+        realisations that ran to the end (:func:`drillopt.uq.ensemble.ensemble_statistics`)."""
+        from drillopt.uq.ensemble import ensemble_statistics
 
         if window is None and self.spec["window"] is not None:
             window = tuple(self.spec["window"])
@@ -712,7 +712,7 @@ class MonteCarloResult:
         self, names: tuple[str, ...] = ("rop", "bit_speed", "torque_on_bit", "force_on_bit")
     ):
         """conv(N) of the vector of ``names``, each scaled by its RMS over the ensemble."""
-        from drillopt.ensemble import convergence_curve
+        from drillopt.uq.ensemble import convergence_curve
 
         ys = [self.series(n) for n in names]
         ok = self.ok
@@ -780,7 +780,7 @@ class MonteCarloResult:
         ``envelope_<quantity>.png`` (mean and 95 % band, with five sample paths),
         ``dispersion.png``, ``convergence.png``, ``hook_load.png`` (sampled W_0 against the
         Beta density)."""
-        from drillopt.ensemble import plot_convergence, plot_dispersion, plot_envelope
+        from drillopt.uq.ensemble import plot_convergence, plot_dispersion, plot_envelope
 
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)

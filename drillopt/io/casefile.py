@@ -2,7 +2,7 @@
 
 A case file holds quantities as strings with units (``"100 rpm"``, ``"9 in"``, ``"17.5 MN/m"``)
 and plain numbers for dimensionless values; :func:`load_case` converts them to SI with
-:mod:`drillopt.units`, checks them all and builds a :class:`drillopt.case.Case`. Every problem
+:mod:`drillopt.io.units`, checks them all and builds a :class:`drillopt.io.case.Case`. Every problem
 found is reported at once in a single :class:`CaseError`, one line per problem, in the form
 ``field.path: got VALUE, expected WHAT``.
 
@@ -33,7 +33,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on python 3.10 only
     import tomli as tomllib
 
-from drillopt.case import (
+from drillopt.io.case import (
     KINEMATICS,
     Basis,
     BitRock,
@@ -50,7 +50,7 @@ from drillopt.case import (
     Section,
     Stabilizer,
 )
-from drillopt.units import UnitError, describe_dimension, parse_quantity
+from drillopt.io.units import UnitError, describe_dimension, parse_quantity
 
 __all__ = [
     "CaseError",
@@ -926,7 +926,7 @@ def save_case(case: Case, path: str | os.PathLike[str]) -> Path:
     """
     path = Path(path)
     header = (
-        f"# drillopt case {case.name!r}, written by drillopt.caseio.save_case.\n"
+        f"# drillopt case {case.name!r}, written by drillopt.io.casefile.save_case.\n"
         "# All quantities are in SI units; see drillopt/cases/ritto2009.toml for the meaning.\n"
     )
     path.write_text(header + dumps_toml(case_to_dict(case)), encoding="utf-8")

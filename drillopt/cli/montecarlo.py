@@ -6,7 +6,18 @@ import argparse
 import json
 import math
 import sys
-import time
+
+from drillopt.cli.common import (
+    RealisationProgress,
+    add_case_arguments,
+    add_model_arguments,
+    json_clean,
+    load_case_arg,
+    parse_force,
+    parse_inlet_velocity,
+    parse_rotary_speed,
+    parse_seconds,
+)
 
 EPILOG = """\
 examples:
@@ -20,46 +31,8 @@ after Ctrl-C or a killed process, the same command with --resume computes only w
 """
 
 
-class _Bar:
-    """Realisations done, rate and ETA on stderr (one updated line on a terminal)."""
-
-    def __init__(self, stream, start_done: int = 0) -> None:
-        self.stream = stream
-        self.tty = bool(getattr(stream, "isatty", lambda: False)())
-        self.start = time.perf_counter()
-        self.start_done = start_done
-        self.last = 0.0
-        self.shown = False
-
-    def __call__(self, done: int, total: int, elapsed: float) -> None:
-        now = time.perf_counter()
-        if not self.tty and now - self.last < 5.0 and done < total:
-            return
-        self.last = now
-        wall = now - self.start
-        new = done - self.start_done
-        rate = new / wall if wall > 0 else 0.0
-        eta = (total - done) / rate if rate > 0 else math.inf
-        width = 30
-        fill = int(width * done / total)
-        line = (
-            f"[{'#' * fill}{'.' * (width - fill)}] {done}/{total} realisations, "
-            f"{rate:5.2f} /s, ETA {eta:6.0f} s, {wall:6.0f} s wall"
-        )
-        self.stream.write(("\r" + line) if self.tty else line + "\n")
-        if self.tty and done >= total:
-            self.stream.write("\n")
-        self.stream.flush()
-        self.shown = True
-
-    def close(self) -> None:
-        if self.tty and self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 #: the option of each MonteCarloStudy / HookLoadBeta field named in an error message
-_OPTION_OF = {
+OPTION_OF = {
     "sigma": "--sigma",
     "samples": "--samples",
     "seed": "--seed",
@@ -71,10 +44,9 @@ _OPTION_OF = {
 }
 
 
-def _sigma(text: str, w0: float) -> float:
+def parse_sigma(text: str, w0: float) -> float:
     """--sigma: a force ("5 kN") or a dispersion ("0.5 %", "delta=0.005") of w_0."""
-    from drillopt.cli import _force
-    from drillopt.units import UnitError
+    from drillopt.io.units import UnitError
 
     t = text.strip()
     if t.endswith("%"):
@@ -87,10 +59,10 @@ def _sigma(text: str, w0: float) -> float:
             return float(t[6:]) * w0
         except ValueError as err:
             raise UnitError(f"--sigma: got {text!r}, expected 'delta=0.005'") from err
-    return _force(t, "--sigma")
+    return parse_force(t, "--sigma")
 
 
-def _text_report(r: dict) -> str:
+def text_report(r: dict) -> str:
     rpm = 60 / (2 * math.pi)
     lines = [
         f"Monte Carlo: {r['completed']} of {r['samples']} realisations completed "
@@ -142,30 +114,31 @@ def _text_report(r: dict) -> str:
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
-    from drillopt.cli import _force, _inlet_velocity, _load, _rotary_speed, _seconds
     from drillopt.dynamics.system import DynamicsOptions
-    from drillopt.units import UnitError
+    from drillopt.io.units import UnitError
 
-    case = _load(args.case, args.refine)
+    case = load_case_arg(args.case, args.refine)
     defaults = DynamicsOptions()
-    t_end = defaults.t_end if args.t_end is None else _seconds(args.t_end, "--t-end")
-    dt = defaults.dt if args.dt is None else _seconds(args.dt, "--dt")
-    bit_force = case.operating_point.bit_force if args.wob is None else _force(args.wob, "--wob")
+    t_end = defaults.t_end if args.t_end is None else parse_seconds(args.t_end, "--t-end")
+    dt = defaults.dt if args.dt is None else parse_seconds(args.dt, "--dt")
+    bit_force = (
+        case.operating_point.bit_force if args.wob is None else parse_force(args.wob, "--wob")
+    )
     if args.hook_load is not None:
-        hook = _force(args.hook_load, "--hook-load")
+        hook = parse_force(args.hook_load, "--hook-load")
         bit_force = case.hook_load.maximum - hook
-    rotary_speed = None if args.rpm is None else _rotary_speed(args.rpm)
-    inlet_velocity = None if args.flow is None else _inlet_velocity(args.flow, case)
+    rotary_speed = None if args.rpm is None else parse_rotary_speed(args.rpm)
+    inlet_velocity = None if args.flow is None else parse_inlet_velocity(args.flow, case)
     if args.samples < 1:
         raise UnitError(f"--samples: got {args.samples}, expected an integer >= 1")
     w0 = case.hook_load.maximum - bit_force
-    sigma = _sigma(args.sigma, w0)
+    sigma = parse_sigma(args.sigma, w0)
     window = (
         None
         if args.window is None
         else (
-            _seconds(args.window[0], "--window"),
-            _seconds(args.window[1], "--window"),
+            parse_seconds(args.window[0], "--window"),
+            parse_seconds(args.window[1], "--window"),
         )
     )
     if args.resume and not args.store:
@@ -178,7 +151,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         kinematics=args.kinematics,
     )
 
-    from drillopt.montecarlo import MonteCarloStudy, StudyInterrupted, run_montecarlo
+    from drillopt.uq.montecarlo import MonteCarloStudy, StudyInterrupted, run_montecarlo
 
     try:
         study = MonteCarloStudy(
@@ -197,7 +170,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     except ValueError as err:
         # name the command-line option of the field the study refused
         msg = str(err)
-        for field, option in _OPTION_OF.items():
+        for field, option in OPTION_OF.items():
             if msg.startswith(f"{field}: "):
                 msg = f"{option}: " + msg[len(field) + 2 :]
                 break
@@ -224,7 +197,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             import zarr
 
             start_done = int((zarr.open_group(args.store, mode="r")["status"][:] >= 0).sum())
-    bar = None if args.quiet else _Bar(sys.stderr, start_done)
+    bar = None if args.quiet else RealisationProgress(sys.stderr, start_done)
     try:
         res = run_montecarlo(
             study,
@@ -256,11 +229,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if args.json:
-        from drillopt.cli_optim import _clean  # NaN/inf -> null, arrays -> lists
-
-        print(json.dumps(_clean(report), indent=2, allow_nan=False))
+        print(json.dumps(json_clean(report), indent=2, allow_nan=False))
     else:
-        print(_text_report(report))
+        print(text_report(report))
         if args.plot_dir:
             print(f"figures written to {args.plot_dir}")
     return 0
@@ -268,7 +239,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 def add_parser(sub) -> None:
     """Register ``montecarlo`` on the ``drillopt`` sub-parsers."""
-    from drillopt.cli import _add_case_arguments, _add_model_arguments
     from drillopt.dynamics.system import DynamicsOptions
 
     d = DynamicsOptions()
@@ -280,7 +250,7 @@ def add_parser(sub) -> None:
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    _add_case_arguments(s)
+    add_case_arguments(s)
     s.add_argument("--samples", type=int, required=True, metavar="N", help="realisations")
     s.add_argument(
         "--sigma",
@@ -314,7 +284,7 @@ def add_parser(sub) -> None:
     s.add_argument(
         "--method", choices=("newton", "fixed-point"), default=d.method, help="correction"
     )
-    _add_model_arguments(s)
+    add_model_arguments(s)
     s.add_argument("--batch", type=int, default=16, metavar="B", help="realisations per batch")
     s.add_argument(
         "--save-every", type=int, default=1, metavar="K", help="store every K-th step (default 1)"

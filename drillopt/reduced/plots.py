@@ -1,4 +1,6 @@
-"""Figures. Plotting never computes physics: it draws results handed to it."""
+"""Figures of the reduced model: the spectrum by type and the mode shapes.
+
+Plotting never computes physics: it draws results handed to it."""
 
 from __future__ import annotations
 
@@ -7,7 +9,8 @@ import os
 import numpy as np
 
 from drillopt.fe.mesh import DOF
-from drillopt.modes import ModeSet, ReducedModel
+from drillopt.io.figures import new_figure
+from drillopt.reduced.modes import ModeSet, ReducedModel
 
 _COLOURS = {
     "rigid": "black",
@@ -15,15 +18,6 @@ _COLOURS = {
     "torsional": "tab:orange",
     "lateral": "tab:green",
 }
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def plot_modes(
@@ -48,8 +42,8 @@ def plot_modes(
     title : str
         Figure title.
     """
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 4, figsize=(15, 5.5), gridspec_kw={"width_ratios": [1.4, 1, 1, 1]})
+    fig = new_figure((15, 5.5))
+    axes = fig.subplots(1, 4, gridspec_kw={"width_ratios": [1.4, 1, 1, 1]})
     fmax = float(np.max(reduced.frequencies_hz)) * 1.05
     ax = axes[0]
     sel = set(np.round(reduced.frequencies_hz, 9))
@@ -103,34 +97,3 @@ def plot_modes(
         fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def plot_time_series(result, path: str | os.PathLike, title: str = "") -> None:
-    """The seed's four panels: ROP (m/h), bit speed (rpm), torque-on-bit (kN m) and
-    force-on-bit (kN) against time, written as a PNG."""
-    plt = _pyplot()
-    t = result.time
-    panels = [
-        ("rop", 3600.0, "ROP (m/h)"),
-        ("bit_speed", 60 / (2 * np.pi), "bit speed (rpm)"),
-        ("torque_on_bit", 1e-3, "torque-on-bit (kN m)"),
-        ("force_on_bit", 1e-3, "force-on-bit (kN)"),
-    ]
-    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
-    for ax, (name, scale, label) in zip(axes, panels, strict=True):
-        ax.plot(t, result[name] * scale, lw=0.9)
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    omega = result.attrs.get("rotary_speed_rad_per_s")
-    if omega:
-        axes[1].axhline(
-            omega * 60 / (2 * np.pi), color="grey", ls="--", lw=0.8, label="top-drive speed"
-        )
-        axes[1].legend(fontsize=8)
-    axes[-1].set_xlabel("time (s)")
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

@@ -24,10 +24,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drillopt.case import Case
 from drillopt.dynamics.compile import CompiledFunction, compiled
 from drillopt.dynamics.newmark import CONSTANTS
-from drillopt.dynamics.simulate import (
+from drillopt.dynamics.results import series_metrics
+from drillopt.dynamics.simulator import (
     DEFAULT_CHUNK,
     DIVERGENCE_LIMIT,
     Simulator,
@@ -35,8 +35,8 @@ from drillopt.dynamics.simulate import (
     state_series,
 )
 from drillopt.dynamics.system import DynamicsOptions
-from drillopt.model import Model
-from drillopt.results import series_metrics
+from drillopt.io.case import Case
+from drillopt.reduced.model import Model
 
 #: time series kept per scenario (name -> unit); the per-node ones are reduced to their maximum
 #: over the nodes at each instant
@@ -49,7 +49,7 @@ SERIES = {
     "max_lateral_displacement": "m",
     "max_contact_force": "N",
 }
-#: scalar metrics per scenario (see :func:`drillopt.results.series_metrics`)
+#: scalar metrics per scenario (see :func:`drillopt.dynamics.results.series_metrics`)
 METRICS = (
     "mean_rop_m_per_s",
     "stick_slip_severity",

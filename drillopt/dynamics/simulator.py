@@ -14,13 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.case import Case
 from drillopt.dynamics.compile import CompiledFunction, compiled
 from drillopt.dynamics.forces import bit_rock, contact
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem, build_functions
+from drillopt.dynamics.results import Result
 from drillopt.dynamics.system import DynamicsOptions, ReducedSystem, reduced_system
-from drillopt.model import Model, build_model
-from drillopt.results import Result
+from drillopt.io.case import Case
+from drillopt.reduced.model import Model, build_model
 
 #: Steps per call of the compiled rollout.
 DEFAULT_CHUNK = 1000
@@ -346,7 +346,7 @@ def simulate(
     progress: Callable[[float, float], None] | None = None,
     keep_states: bool = False,
 ) -> Result:
-    """Simulate ``case`` (MODEL.md sections 6-7) and return a :class:`~drillopt.results.Result`.
+    """Simulate ``case`` (MODEL.md sections 6-7) and return a :class:`~drillopt.dynamics.results.Result`.
 
     Parameters
     ----------

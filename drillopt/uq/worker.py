@@ -1,4 +1,4 @@
-"""What a Monte Carlo worker process runs (kept apart from :mod:`drillopt.montecarlo` so that a
+"""What a Monte Carlo worker process runs (kept apart from :mod:`drillopt.uq.montecarlo` so that a
 worker imports only the dynamics: about 0.5 s instead of 1.5 s of imports per process)."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.case import Case
 from drillopt.dynamics.system import DynamicsOptions
-from drillopt.scenarios import ScenarioBatch, ScenarioRunner
+from drillopt.io.case import Case
+from drillopt.uq.scenarios import ScenarioBatch, ScenarioRunner
 
 
 @dataclass(frozen=True)

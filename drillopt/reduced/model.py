@@ -9,10 +9,16 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from drillopt.case import Case
 from drillopt.fe.assembly import FEModel, assemble
-from drillopt.modes import ModeSet, ReducedModel, compute_modes, reduce
-from drillopt.prestress import Prestress, critical_bit_force, prestress, steel_weight, weight
+from drillopt.io.case import Case
+from drillopt.reduced.modes import ModeSet, ReducedModel, compute_modes, reduce
+from drillopt.reduced.prestress import (
+    Prestress,
+    critical_bit_force,
+    prestress,
+    steel_weight,
+    weight,
+)
 
 
 @dataclass

@@ -128,7 +128,7 @@ class Result:
 
     def plot(self, path: str | os.PathLike, title: str = "") -> None:
         """The seed's four panels (ROP, bit speed, torque-on-bit, force-on-bit vs time)."""
-        from drillopt.plotting import plot_time_series
+        from drillopt.dynamics.plots import plot_time_series
 
         plot_time_series(self, path, title=title)
 

@@ -31,10 +31,10 @@ import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
 
-from drillopt.case import Basis
 from drillopt.fe.assembly import FEModel
 from drillopt.fe.mesh import AXIAL_COMPONENTS, DOF, LATERAL_COMPONENTS, TORSIONAL_COMPONENTS
-from drillopt.prestress import critical_bit_force, effective_axial_force
+from drillopt.io.case import Basis
+from drillopt.reduced.prestress import critical_bit_force, effective_axial_force
 
 #: Blocks up to this size are solved densely (LAPACK); larger ones with ARPACK shift-invert.
 DENSE_LIMIT = 2500

@@ -1,10 +1,10 @@
 """Drill-string case: validated data of one string, its hole, fluid, bit and operating point.
 
 All values are stored in SI units (m, kg, s, N, Pa, rad). Field units (rpm, in, klbf, gpm)
-appear only in case files and reports, converted by :mod:`drillopt.units`.
+appear only in case files and reports, converted by :mod:`drillopt.io.units`.
 
 The data of the seed paper (Ritto, Soize and Sampaio 2009; MODEL.md section 1) ships as the
-built-in case ``ritto2009``; see :func:`drillopt.caseio.load_case`.
+built-in case ``ritto2009``; see :func:`drillopt.io.casefile.load_case`.
 """
 
 from __future__ import annotations
@@ -209,7 +209,7 @@ class HookLoadSupport:
     """Support ]w_1, w_2[ of the random weight-on-hook (MODEL.md section 8), in N.
 
     ``maximum`` is the case input the seed calls w_2 (1078 kN); it is not the model's computed
-    weight (:func:`drillopt.prestress.weight`).
+    weight (:func:`drillopt.reduced.prestress.weight`).
     """
 
     minimum: float
@@ -279,7 +279,7 @@ class Basis:
 
 @dataclass(frozen=True)
 class Case:
-    """A complete drill-string case. Build it with :func:`drillopt.caseio.load_case`.
+    """A complete drill-string case. Build it with :func:`drillopt.io.casefile.load_case`.
 
     Attributes
     ----------

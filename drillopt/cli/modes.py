@@ -1,0 +1,88 @@
+"""``drillopt modes``: the modal basis, weights, hook load and buckling limit of a case."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from drillopt.cli.common import load_case_arg
+
+
+def cmd_modes(args: argparse.Namespace) -> int:
+    from drillopt.io.units import to_unit
+    from drillopt.reduced.model import build_model, summarize
+
+    case = load_case_arg(args.case, args.refine)
+    model = build_model(case, shear=not args.euler_bernoulli)
+    summary = summarize(model)
+    if args.plot:
+        from drillopt.reduced.plots import plot_modes
+
+        plot_modes(
+            model.modes,
+            model.reduced,
+            args.plot,
+            title=f"{case.name}: {summary.n_elements} elements, {summary.n_modes} modes",
+        )
+    if args.json:
+        print(json.dumps(summary.to_dict(), indent=2))
+        return 0
+
+    def kn(v: float) -> str:
+        return f"{v / 1e3:10.1f} kN {to_unit(v, 'N', 'klbf'):8.1f} klbf"
+
+    out = [
+        f"case {summary.case}: {summary.n_elements} elements, {summary.n_dofs} DOFs, "
+        f"{summary.n_modes} modes in the basis",
+        "",
+        f"{'index':>5}  {'type':<10} {'frequency (Hz)':>14}",
+    ]
+    for m in summary.modes:
+        label = m.type if m.type != "rigid" else f"rigid ({m.direction})"
+        out.append(f"{m.index:5d}  {label:<18} {m.frequency_hz:10.5f}")
+    rpm = to_unit(case.operating_point.rotary_speed, "rad/s", "rpm")
+    gpm = to_unit(summary.flow_rate_m3_per_s, "m^3/s", "gpm")
+    out += [
+        "",
+        f"setpoint: bit force {summary.bit_force_n / 1e3:.1f} kN, {rpm:.1f} rpm, "
+        f"inlet velocity {summary.inlet_velocity_m_per_s:.3g} m/s ({gpm:.0f} gpm)",
+        f"steel weight in air          {kn(summary.steel_weight_n)}",
+        f"weight (bit off bottom)      {kn(summary.weight_n)}",
+        f"weight, no flow              {kn(summary.weight_no_flow_n)}",
+        f"hook load at the bit force   {kn(summary.hook_load_n)}",
+        f"critical bit force           {kn(summary.critical_bit_force_n)}",
+        f"critical bit force, no flow  {kn(summary.critical_bit_force_no_flow_n)}",
+        f"hook-load support (w1, w2)   {summary.hook_load_min_n / 1e3:.1f} kN, "
+        f"{summary.hook_load_max_n / 1e3:.1f} kN (case inputs)",
+        f"pump pressure                {summary.pump_pressure_pa / 1e3:10.2f} kPa",
+    ]
+    if args.plot:
+        out.append(f"plot written to {args.plot}")
+    print("\n".join(out))
+    return 0
+
+
+def add_parser(sub) -> None:
+    """Register ``modes`` on the ``drillopt`` sub-parsers."""
+    m = sub.add_parser("modes", help="modal basis, weight, hook load and buckling limit")
+    m.add_argument(
+        "case",
+        nargs="?",
+        default="ritto2009",
+        help="built-in case name or path to a case TOML file (default ritto2009)",
+    )
+    m.add_argument("--json", action="store_true", help="print one JSON object")
+    m.add_argument("--plot", metavar="FILE", help="write a PNG of the spectrum and mode shapes")
+    m.add_argument(
+        "--refine",
+        type=int,
+        default=1,
+        metavar="K",
+        help="multiply every section's element count by K",
+    )
+    m.add_argument(
+        "--euler-bernoulli",
+        action="store_true",
+        help="Euler-Bernoulli bending instead of Timoshenko",
+    )
+    m.set_defaults(func=cmd_modes)

@@ -1,0 +1,296 @@
+"""``drillopt simulate``: one run of the reduced nonlinear model at a setpoint."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from drillopt.cli.common import (
+    RunProgress,
+    add_case_arguments,
+    add_model_arguments,
+    finite_or_none,
+    load_case_arg,
+    parse_force,
+    parse_inlet_velocity,
+    parse_rotary_speed,
+    parse_seconds,
+)
+from drillopt.io.case import Case
+
+EPILOG = """\
+values with units: --wob and --hook-load take a force ('100 kN', '22.5 klbf', '1e5 N'); --rpm a
+plain number in rpm (120) or an angular speed ('2 rev/s', '12.6 rad/s'); --flow a flow rate
+('500 gpm', '1900 L/min'), converted to the inlet velocity U_i = Q / A_i of the top section's bore,
+or that velocity itself ('1.5 m/s'); --t-end and --dt seconds (0.5) or a time ('500 ms').
+--hook-load H sets the bit force f_c = w_2 - H, with w_2 = hook_load.maximum of the case
+(MODEL.md section 8: the mean hook load is w_0 = w_2 - f_c). The reported wob_kn is this setpoint
+f_c; mean_wob_n is the mean weight-on-bit -f_bit of the run. Progress goes to stderr (--quiet
+turns it off); with --json stdout holds one JSON object only. Exit status 2 on bad input or a
+diverged run (with --out, the steps computed before the divergence are saved).
+"""
+
+
+def simulate_report(res, case: Case, args: argparse.Namespace) -> dict:
+    """Metrics, setpoint (SI and driller units), run and timing figures of one run, flat."""
+    import numpy as np
+
+    from drillopt.io.units import to_unit
+
+    a = res.attrs
+    m = res.metrics()
+    f_c = a["bit_force_n"]
+    omega = a["rotary_speed_rad_per_s"]
+    u_in = a["inlet_velocity_m_per_s"]
+    flow = u_in * case.sections[0].inner_area
+    hook = float(res["hook_load"][0])
+    opts = a["options"]
+    out = {
+        "case": a["case"],
+        "n_elements": a["n_elements"],
+        "n_modes": a["n_modes"],
+        **m,
+        "rop_m_per_h": m["mean_rop_m_per_s"] * 3600.0,
+        "mean_wob_kn": m["mean_wob_n"] / 1e3,
+        "bit_force_n": f_c,
+        "wob_kn": f_c / 1e3,
+        "wob_klbf": to_unit(f_c, "N", "klbf"),
+        "rotary_speed_rad_per_s": omega,
+        "rpm": to_unit(omega, "rad/s", "rpm"),
+        "inlet_velocity_m_per_s": u_in,
+        "flow_rate_m3_per_s": flow,
+        "flow_gpm": to_unit(flow, "m^3/s", "gpm"),
+        "hook_load_n": hook,
+        "hook_load_kn": hook / 1e3,
+        "hook_load_max_n": case.hook_load.maximum,
+        "t_end_s": res.t_end,
+        "dt_s": opts["dt"],
+        "steps": res.steps,
+        "method": opts["method"],
+        "start": opts["start"],
+        # the resolved options of the run: the flag, else the case's [model] table
+        "nonlinear_forces": bool(opts["nonlinear"]),
+        "kinematics": opts["kinematics"],
+        "unconverged_steps": int(np.count_nonzero(res["converged"] == 0)),
+        "backend": a["backend"],
+        "build_time_s": a.get("build_time_s"),
+        "compile_time_s": a.get("compile_time_s"),
+        "wall_time_s": a["wall_time_s"],
+        "out": args.out,
+        "plot": args.plot,
+    }
+    return {k: finite_or_none(v) for k, v in out.items()}
+
+
+def simulate_text(r: dict) -> str:
+    from drillopt.io.units import to_unit
+
+    def kn(v: float) -> str:
+        return f"{v / 1e3:8.2f} kN ({to_unit(v, 'N', 'klbf'):6.2f} klbf)"
+
+    rpm = 60 / (2 * math.pi)
+    neg = (
+        f"{100 * r['negative_rop_fraction']:.1f} % of the run, first at "
+        f"{r['first_negative_rop_s']:.3f} s (outside the bit-rock law's domain)"
+        if r["first_negative_rop_s"] is not None
+        else "never"
+    )
+    comp = r["compile_time_s"]
+    lines = [
+        f"case {r['case']}: {r['n_elements']} elements, {r['n_modes']} modes; "
+        f"{r['t_end_s']:g} s in {r['steps']} steps of {r['dt_s']:g} s, method {r['method']}, "
+        f"start {r['start']}; nonlinear forces f_ke, f_se "
+        + (f"on ({r['kinematics']} kinematics)" if r["nonlinear_forces"] else "off"),
+        f"setpoint: bit force {kn(r['bit_force_n'])}, {r['rpm']:.1f} rpm, "
+        f"flow {r['flow_gpm']:.0f} gpm (inlet velocity {r['inlet_velocity_m_per_s']:.4g} m/s), "
+        f"hook load {r['hook_load_kn']:.1f} kN",
+        "",
+        f"mean ROP                   {r['rop_m_per_h']:8.2f} m/h "
+        f"({to_unit(r['mean_rop_m_per_s'], 'm/s', 'ft/h'):.1f} ft/h)",
+        f"stick-slip severity        {r['stick_slip_severity']:8.3f}  "
+        "((max - min bit speed) / (2 Omega))",
+        f"stick time fraction        {r['stick_time_fraction']:8.3f}  (bit speed < 0.1 Omega)",
+        f"bit speed range            {r['min_bit_speed_rad_per_s'] * rpm:8.1f} .. "
+        f"{r['max_bit_speed_rad_per_s'] * rpm:.1f} rpm",
+        f"mean weight-on-bit         {kn(r['mean_wob_n'])}",
+        f"max weight-on-bit          {kn(r['max_wob_n'])}",
+        f"max top-drive torque       {r['max_top_drive_torque_n_m'] / 1e3:8.2f} kN m",
+        f"max lateral displacement   {r['max_lateral_displacement_m'] * 1e3:8.3f} mm",
+        f"max contact force          {r['max_contact_force_n'] / 1e3:8.3f} kN",
+        f"negative ROP               {neg}",
+        f"iterations per step        {r['mean_iterations']:.2f} mean, {r['max_iterations']} max; "
+        f"{r['unconverged_steps']} steps not converged",
+        "",
+        f"backend {r['backend']}: build {r['build_time_s']:.2f} s, compile "
+        + (f"{comp:.2f} s" if comp else "0 s (cached or virtual machine)")
+        + f", run {r['wall_time_s']:.3f} s wall "
+        f"({r['t_end_s'] / r['wall_time_s']:.1f} x real time)",
+    ]
+    if r["out"]:
+        lines.append(f"result written to {r['out']}")
+    if r["plot"]:
+        lines.append(f"plot written to {r['plot']}")
+    return "\n".join(lines)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from drillopt.dynamics.system import DynamicsOptions
+    from drillopt.io.units import UnitError
+
+    # read and check every input before the (slow) build
+    case = load_case_arg(args.case, args.refine)
+    if args.out and not args.out.endswith(".nc"):
+        raise UnitError(f"--out: got {args.out!r}, expected a NetCDF file name ending in .nc")
+    defaults = DynamicsOptions()
+    t_end = defaults.t_end if args.t_end is None else parse_seconds(args.t_end, "--t-end")
+    dt = defaults.dt if args.dt is None else parse_seconds(args.dt, "--dt")
+    bit_force = None if args.wob is None else parse_force(args.wob, "--wob")
+    if args.hook_load is not None:
+        hook = parse_force(args.hook_load, "--hook-load")
+        w2 = case.hook_load.maximum
+        if hook > w2:
+            raise UnitError(
+                f"--hook-load: got {args.hook_load!r}, expected at most w_2 = {w2 / 1e3:g} kN "
+                f"(hook_load.maximum of the case): the bit force f_c = w_2 - hook load would be "
+                f"negative"
+            )
+        bit_force = w2 - hook
+    rotary_speed = None if args.rpm is None else parse_rotary_speed(args.rpm)
+    inlet_velocity = None if args.flow is None else parse_inlet_velocity(args.flow, case)
+    options = DynamicsOptions(
+        dt=dt,
+        t_end=t_end,
+        method=args.method,
+        start=args.start,
+        nonlinear=args.nonlinear,
+        kinematics=args.kinematics,
+    )
+
+    from drillopt.dynamics.simulator import SimulationError, simulator
+
+    quiet = args.quiet
+    if not quiet:
+        print(
+            f"drillopt simulate: building the model of {case.name} and compiling its functions "
+            f"({'CasADi virtual machine' if args.no_compile else 'C, cached per dt and method'})"
+            "...",
+            file=sys.stderr,
+            flush=True,
+        )
+    sim = simulator(case, options, compiler=None if args.no_compile else "auto")
+    sim.stop_on_nonconvergence = not args.allow_unconverged
+    p = sim.parameters(bit_force, rotary_speed, inlet_velocity)
+    progress = None if quiet else RunProgress(sys.stderr)
+    try:
+        res = sim.run(p, progress=progress)
+    except SimulationError as err:
+        if progress is not None:
+            progress.close()
+        msg = f"drillopt simulate: error: {err}"
+        if args.out and err.result is not None:
+            err.result.attrs["build_time_s"] = sim.build_time_s
+            err.result.attrs["error"] = str(err)
+            err.result.save(args.out)
+            msg += f"\npartial result ({err.result.steps} steps, to t = {err.result.t_end:g} s) "
+            msg += f"written to {args.out}"
+        print(msg, file=sys.stderr)
+        return 2
+    res.attrs["build_time_s"] = sim.build_time_s
+    res.attrs["compile_time_s"] = sim.rollout.compile_time_s + sim.setup.compile_time_s
+    if args.out:
+        res.save(args.out)
+    if args.plot:
+        from drillopt.io.units import to_unit
+
+        res.plot(
+            args.plot,
+            title=f"{case.name}: f_c = {p[0] / 1e3:.1f} kN, "
+            f"{to_unit(p[2], 'rad/s', 'rpm'):.0f} rpm, U_i = {p[1]:.3g} m/s",
+        )
+    report = simulate_report(res, case, args)
+    if args.json:
+        print(json.dumps(report, indent=2, allow_nan=False))
+    else:
+        print(simulate_text(report))
+    return 0
+
+
+def add_parser(sub) -> None:
+    """Register ``simulate`` on the ``drillopt`` sub-parsers."""
+    from drillopt.dynamics.system import DynamicsOptions
+
+    d = DynamicsOptions()
+    s = sub.add_parser(
+        "simulate",
+        help="one run of the nonlinear model: stick-slip metrics, plot, NetCDF result",
+        description="Simulate one run of the reduced nonlinear model (MODEL.md sections 6-7) "
+        "at a setpoint and report its drilling and stick-slip metrics.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_case_arguments(s)
+    s.add_argument("--t-end", metavar="S", help=f"simulated time, s (default {d.t_end:g})")
+    s.add_argument("--dt", metavar="S", help=f"time step, s (default {d.dt:g})")
+    wob = s.add_mutually_exclusive_group()
+    wob.add_argument(
+        "--wob",
+        metavar="VALUE",
+        help="bit force f_c (static weight-on-bit), a force: '100 kN', '22.5 klbf' "
+        "(default: the case's)",
+    )
+    wob.add_argument(
+        "--hook-load",
+        metavar="VALUE",
+        help="hook load, a force ('978 kN'): sets f_c = w_2 - hook load (w_2: the case's "
+        "hook_load.maximum)",
+    )
+    s.add_argument(
+        "--rpm",
+        metavar="VALUE",
+        help="top-drive speed: a plain number is rpm (120); or an angular speed with its unit "
+        "('2 rev/s', '12.6 rad/s') (default: the case's)",
+    )
+    s.add_argument(
+        "--flow",
+        metavar="VALUE",
+        help="flow rate ('500 gpm', '1900 L/min'; U_i = Q / A_i of the top section) or inlet "
+        "velocity ('1.5 m/s') (default: the case's)",
+    )
+    s.add_argument(
+        "--method",
+        choices=("newton", "fixed-point"),
+        default=d.method,
+        help=f"correction of the nonlinear forces per step (default {d.method})",
+    )
+    s.add_argument(
+        "--start",
+        choices=("seed", "steady"),
+        default=d.start,
+        help=f"initial state (default {d.start}; MODEL.md section 6)",
+    )
+    add_model_arguments(s)
+    s.add_argument(
+        "--no-compile",
+        action="store_true",
+        help="evaluate on the CasADi virtual machine instead of compiled C",
+    )
+    s.add_argument(
+        "--allow-unconverged",
+        action="store_true",
+        help="keep going past steps whose correction did not converge (default: stop, exit 2)",
+    )
+    s.add_argument("--out", metavar="FILE", help="save the Result as NetCDF (FILE.nc)")
+    s.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="write a PNG of ROP, bit speed, torque-on-bit and force-on-bit against time",
+    )
+    s.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object (metrics, setpoint in SI and driller units, timings)",
+    )
+    s.add_argument("--quiet", action="store_true", help="no progress messages on stderr")
+    s.set_defaults(func=cmd_simulate)
