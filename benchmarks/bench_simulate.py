@@ -5,8 +5,8 @@ Run: ``python benchmarks/bench_simulate.py [--repeat N] [--t-end S] [--reference
 For the built-in case ``ritto2009`` (56 elements, 32 modes) at the default time step of
 :class:`~drillopt.dynamics.system.DynamicsOptions`, prints a table of
 
-- build: the model (:func:`drillopt.reduced.model.build_model`) and the CasADi Functions (reduced system,
-  setup, step and the rollout of one chunk);
+- build: the model (:func:`drillopt.reduced.model.build_model`) and the CasADi Functions (reduced
+  system, setup, step and the rollout of one chunk);
 - compile: first (a fresh temporary ``DRILLOPT_CACHE_DIR``) and cached (a second
   :func:`~drillopt.dynamics.compile.compiled` call: code generation, hash and load, no compiler);
 - the run (:meth:`~drillopt.dynamics.simulator.Simulator.run`) compiled (best of N), the compiled

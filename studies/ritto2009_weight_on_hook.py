@@ -3,13 +3,13 @@
 Run: ``python studies/ritto2009_weight_on_hook.py [--samples 1000] [--out-dir DIR] [--resume]``
 
 For each sigma (default 1 kN and 5 kN) it runs a Monte Carlo study of the seed case (20 s, the
-setpoint of the case, W_0 ~ Beta on ]408, 1078[ kN with mean w_0 = w_2 - f_c = 978 kN; MODEL.md
+setpoint of the case, W_0 ~ Beta on ]408, 1078[ kN with mean w_0 = w_2 - f_c = 978 kN; docs/model.md
 sections 8-9), streams it to ``DIR/sigma_<k>kN.zarr`` (``--resume`` continues an interrupted
 one), writes the seed's figures to ``DIR/sigma_<k>kN/`` (95 % envelopes of ROP, bit speed,
 torque-on-bit and force-on-bit, Figs. 2-4; their dispersions, Fig. 5; the convergence curve; the
 sampled hook loads), and prints
 
-1. the table of mean and maximum dispersions beside the seed's (MODEL.md section 9);
+1. the table of mean and maximum dispersions beside the seed's (docs/model.md section 9);
 2. the Gauss-Jacobi quadrature of the Beta law against the Monte Carlo mean: for n = 1 .. n_max
    nodes, E{mean ROP} and E{stick-slip severity}, and the smallest n from which the rule stays
    within one standard error of the Monte Carlo mean.
@@ -33,8 +33,8 @@ import numpy as np
 if TYPE_CHECKING:  # worker processes re-import this file: keep its top level light
     from drillopt.uq.montecarlo import MonteCarloResult, MonteCarloStudy
 
-#: what the seed reports for sigma = 5 kN (MODEL.md section 9): (mean, max) dispersion, None when
-#: the seed does not give it
+#: what the seed reports for sigma = 5 kN (docs/model.md section 9): (mean, max) dispersion,
+#: None when the seed does not give it
 SEED_5KN = {
     "rop": (0.043, 0.16),
     "bit_speed": (None, 0.26),
@@ -76,8 +76,8 @@ DISCUSSION = """\
      where the realisations are out of phase. Over 10-20 s the maxima are higher than over
      0-10 s for that reason (ROP 78 % against 36 %).
   2. The hook-load deviation is a top force applied at t = 0 to a string prestressed for the mean
-     w_0 (MODEL.md sections 7-8). The step reaches the bit with the axial wave (about 0.32 s for
-     1600 m) and gives the early peaks (ROP 27 %, force-on-bit 16.5 % before 2.5 s). After
+     w_0 (docs/model.md sections 7-8). The step reaches the bit with the axial wave (about 0.32 s
+     for 1600 m) and gives the early peaks (ROP 27 %, force-on-bit 16.5 % before 2.5 s). After
      10 s the force-on-bit maximum is 8.5 %.
 - We did not tune anything. Readings of the seed that would lower our numbers and that we cannot
   check from its text: a shorter run (our 0-5 s maxima are 27 % (ROP) and 30 % (bit speed)), an
@@ -292,7 +292,7 @@ def main(argv=None) -> int:
                 f"(from then on, up to {args.gauss_max}): "
                 + ", ".join(f"{k}: {v}" for k, v in g["nodes_within_se"].items())
             )
-    report += ["", "## Dispersions std / |mean| over 0-20 s (MODEL.md section 9)", ""]
+    report += ["", "## Dispersions std / |mean| over 0-20 s (docs/model.md section 9)", ""]
     report.append(dispersion_table(summaries))
     report += ["", DISCUSSION, "## Diagnostics", "", *diag_parts, ""]
     if gauss_parts:

@@ -1,4 +1,5 @@
-"""Robust versus nominal setpoints on the seed case (OPTIMIZATION.md): the table and the figures.
+"""Robust versus nominal setpoints on the seed case (docs/optimization.md): the table and the
+figures.
 
 Run: ``python studies/robust_vs_nominal.py [--study studies/robust_vs_nominal.toml]
 [--out-dir DIR] [--no-grid] [--no-scp]``

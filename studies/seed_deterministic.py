@@ -2,8 +2,8 @@
 
 Run: ``python studies/seed_deterministic.py [--plot-dir DIR] [--out FILE.nc] [--dt-study]``
 
-Simulates the built-in case ``ritto2009`` from the seed's initial state (MODEL.md section 6) over
-``--t-end`` (20 s), writes the four panels (ROP, bit speed, torque-on-bit, force-on-bit against
+Simulates the built-in case ``ritto2009`` from the seed's initial state (docs/model.md section 6)
+over ``--t-end`` (20 s), writes the four panels (ROP, bit speed, torque-on-bit, force-on-bit against
 time) as a PNG into ``--plot-dir`` (default ``./out``), saves the Result as NetCDF, and prints the
 stick-slip and drilling metrics over the whole run and over its last 10 s (the part after the
 start transient) as a table. With ``--dt-study`` it also runs dt, dt/2 and dt/4 (dt default from

@@ -5,7 +5,7 @@ Run: ``python studies/seed_model.py [--plot-dir DIR] [--json FILE]``
 Prints, for the built-in case ``ritto2009`` on 56, 112 and 224 elements (the seed's 42 + 14 split
 refined by 1, 2, 4): the first three frequencies of each type, the model's weight w_2 (bit off
 bottom, with and without flow), the hook load at f_c = 100 kN, and the critical bit force f_c,cr at
-zero flow and at the seed's flow (MODEL.md sections 5 and 7).
+zero flow and at the seed's flow (docs/model.md sections 5 and 7).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Regenerate tests/data/ritto2009_reference.json (run by hand, then review the diff).
 
-The stored figures were checked before they were stored: weights against MODEL.md section 5
+The stored figures were checked before they were stored: weights against docs/model.md section 5
 (1163.4 kN, 985.6 kN), f_c,cr against its Euler-Bernoulli range (103-105 kN), axial and torsional
 frequencies against the stepped rod and shaft (tests/test_seed.py), mode types by energy share.
 """

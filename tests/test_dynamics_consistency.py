@@ -1,4 +1,4 @@
-"""Consistency of the reduced dynamics (MODEL.md sections 6-7).
+"""Consistency of the reduced dynamics (docs/model.md sections 6-7).
 
 1. The CasADi setup, step, forces and rollout against the loop-based NumPy transcription
    (:class:`drillopt.dynamics.reference.NumpyReference`).

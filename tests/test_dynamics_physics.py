@@ -1,18 +1,18 @@
-"""Physics of the reduced nonlinear dynamics (MODEL.md sections 6-7) against references.
+"""Physics of the reduced nonlinear dynamics (docs/model.md sections 6-7) against references.
 
 References used below, one per test group:
 
-1. the inverted bit-rock law (MODEL.md section 6) at a setpoint where the law is
+1. the inverted bit-rock law (docs/model.md section 6) at a setpoint where the law is
    velocity-strengthening (WOB < a1 / a2 ~ 60.5 kN): the run settles to its steady state, and
    the first torsional mode decays at the rate the law's slope predicts;
-2. the imposed top rotation b^T q = Omega t (MODEL.md section 6), to round-off;
+2. the imposed top rotation b^T q = Omega t (docs/model.md section 6), to round-off;
 3. the discrete energy balance of Newmark's average-acceleration rule (trapezoidal rule):
    E_{n+1} - E_n = -h v_mid^T C v_mid exactly for a linear system, and the free decay of a
    Rayleigh-damped mode;
 4. a lumped torsional pendulum with the same bit-rock law integrated by SciPy (Radau, rtol
    1e-10), against the FE model of a string built to be that pendulum;
 5. the hook-load deviation: WOB = f_c - dW;
-6. sanity of the seed case (MODEL.md section 6: lumped severity 0.95 at 100 kN / 100 rpm).
+6. sanity of the seed case (docs/model.md section 6: lumped severity 0.95 at 100 kN / 100 rpm).
 
 Runs share the compiled rollouts through module-scoped fixtures (the code-generation cache makes
 a second simulator with the same step cost a load, not a compile).
@@ -140,11 +140,11 @@ WINDOW = 10.0
 
 
 def _settling(seed, seed_model, seed_sim, wob: float) -> dict[str, float]:
-    """Physics of the torsional transient from the seed start (MODEL.md section 6).
+    """Physics of the torsional transient from the seed start (docs/model.md section 6).
 
     The law's slope c = -d t_bit / d w (about a4 |a2 WOB - a1| / Omega^2) damps the first
     top-held torsional mode at sigma = (c psi_bit^2 + psi^T C psi) / 2, psi mass-normalised
-    (1 / psi_bit^2 = 480 kg m2, the lumped J of MODEL.md section 6). The seed start leaves the
+    (1 / psi_bit^2 = 480 kg m2, the lumped J of docs/model.md section 6). The seed start leaves the
     first mode with the amplitude |t_bit| / (J omega_1) in bit speed (the twist t_bit / k is
     missing), so it has decayed to SETTLE Omega after ln(A0 / (SETTLE Omega)) / sigma.
     """
@@ -191,7 +191,7 @@ def steady_runs(seed, seed_model, seed_sim):
 def test_steady_state_matches_inverted_law(seed, steady_runs, wob):
     """Mean over the last WINDOW seconds against the steady state of the law.
 
-    Expected (all from MODEL.md sections 6-7):
+    Expected (all from docs/model.md sections 6-7):
     - ROP = steady_rop(WOB, Omega) within 0.5 % (the brief's bound; the damping terms below
       change the WOB by 9e-6 relative, far inside it);
     - mean bit speed = Omega within 1e-4: the twist is bounded, so the mean speed over T differs
@@ -274,7 +274,7 @@ def test_first_torsional_mode_decays_at_the_laws_rate(steady_runs, wob):
         f"{phys['t_end']} s"
     )
     assert sigma == pytest.approx(phys["sigma"], rel=1e-2)
-    # MODEL.md section 6: the lumped pendulum has J about 480 kg m2
+    # docs/model.md section 6: the lumped pendulum has J about 480 kg m2
     assert phys["J1"] == pytest.approx(480.0, rel=1e-2)
 
 
@@ -516,7 +516,7 @@ def test_damped_first_lateral_mode_decays_as_rayleigh(damped_sim):
 # -- lumped torsional pendulum ---------------------------------------------------------------
 #: the pendulum: a 1400 m "spring" (drill-pipe section, k = G I_p / L = 1020 N m/rad) with the
 #: steel density times SPRING_DENSITY, over a 2 m "inertia" with J = 480 kg m2 and m = 15.3 t
-#: (MODEL.md section 6's lumped J; m g ~ 150 kN keeps the spring in tension at 100 kN on the
+#: (docs/model.md section 6's lumped J; m g ~ 150 kN keeps the spring in tension at 100 kN on the
 #: bit), 100 times stiffer (E), no fluid, no damping, no contact, no stabilizer; basis:
 #: 2 rigid + 0 axial + PENDULUM_TORSIONAL torsional modes (the spring's 4 elements give 4
 #: elastic torsional modes below the inertia's own, at 370 and 740 Hz, which the lumped model
@@ -569,7 +569,7 @@ def lumped_parameters(case, wob: float, corrected: bool) -> tuple[float, float, 
     """(k, J, m) of the pendulum. Plain: k = G I_p / L_spring, J = rho I_p L of the inertia,
     m = the whole mass (the axial basis is the rigid mode only: m u'' = f_bit + f_c exactly).
     Corrected: + the spring's own inertia J_s / 3 (Rayleigh, linear twist) and + the tension's
-    torsional geometric stiffness int N_eff (I_p / A) dx / L^2 (MODEL.md section 3's K_g term;
+    torsional geometric stiffness int N_eff (I_p / A) dx / L^2 (docs/model.md section 3's K_g term;
     N_eff = m_inertia g - f_c + rho A g (L - x) in the spring)."""
     spring, inertia = case.sections
     g = case.gravity
@@ -733,7 +733,7 @@ def test_pendulum_time_series_matches_lumped_model(pendulum, wob):
     assert errs["truncated", True] > 10 * errs["base", True]
     assert errs["truncated", False] > errs["base", False]
     if wob == STICK_SLIP_WOB:
-        # MODEL.md section 6: severity near 0.95 at 100 kN / 100 rpm from the seed start
+        # docs/model.md section 6: severity near 0.95 at 100 kN / 100 rpm from the seed start
         assert 0.9 < sev_l < 1.0
         assert sev_fe == pytest.approx(sev_l, abs=1e-3)
 
@@ -764,7 +764,7 @@ def test_hook_load_deviation_lifts_the_string(seed, seed_model, steady_runs):
 # -- seed sanity -----------------------------------------------------------------------------
 def test_seed_run_sanity(seed_sim, seed_run):
     """Seed case, 20 s from the seed start at dt = 1 ms: stick-slip severity 0.8-1.1 (lumped
-    pendulum 0.95, MODEL.md section 6; the FE pipe adds inertia and modes), mean WOB within
+    pendulum 0.95, docs/model.md section 6; the FE pipe adds inertia and modes), mean WOB within
     1 % of 100 kN, ROP never negative, every step converged within max_iter."""
     met = seed_run.metrics()
     opts = seed_sim.system.options

@@ -1,4 +1,4 @@
-"""Finite-element model against closed-form references (MODEL.md sections 2-5 and 7).
+"""Finite-element model against closed-form references (docs/model.md sections 2-5 and 7).
 
 Every test builds its case from the dataclasses of :mod:`drillopt.io.case`, imposes the boundary
 conditions of its reference by selecting DOF subsets of the assembled matrices, and solves the
@@ -116,7 +116,7 @@ def seed_like_case(
     bit_force: float = 20e3,
     inlet_velocity: float = 1.5,
 ) -> Case:
-    """The seed's pipe + collar string (MODEL.md section 1), stabilizer at the joint."""
+    """The seed's pipe + collar string (docs/model.md section 1), stabilizer at the joint."""
     pipe = Section("drill pipe", pipe_length, 0.127, 0.095, pipe_elements, STEEL)
     collar = Section("drill collar", collar_length, 0.2286, 0.0762, collar_elements, STEEL)
     return build_case(
@@ -368,7 +368,7 @@ def test_pinned_column_euler_and_engesser():
     is resolved). The Engesser correction here is -0.26 %, so Timoshenko elements
     must be more than 2e-3 from Euler's load: the test tells the two apart.
 
-    Engesser, not Haringx, because K_g uses the total slope v' (MODEL.md section 3,
+    Engesser, not Haringx, because K_g uses the total slope v' (docs/model.md section 3,
     int N_eff v'^2): the Ritz equations with v = a sin(k x), theta = b cos(k x) give exactly
     P = P_e / (1 + P_e / (k_s G A)).
     """
@@ -475,7 +475,7 @@ def test_structural_matrix_properties(make_case):
 def test_fluid_at_rest_is_added_mass_only(make_case):
     """rho_f > 0, U_i = 0, k = 0: K_f = C_f = 0 exactly, f_f = 0 and p_cte = 0 to round-off
     (1e-12 of M_f g and of rho_f g L, the terms that cancel), while M_f carries the lateral added
-    mass (rho_f A_i + chi rho_f A_o) per metre (MODEL.md section 4), chi =
+    mass (rho_f A_i + chi rho_f A_o) per metre (docs/model.md section 4), chi =
     ((D_ch/D_o)^2 + 1) / ((D_ch/D_o)^2 - 1), and nothing on the axial and torsional DOFs."""
     rho_f, length = 1200.0, 10.0
     case = make_case(length, elements=10, fluid_density=rho_f)
@@ -509,7 +509,7 @@ def seed_like():
 
 
 def test_seed_boundary_conditions_rigid_modes(seed_like):
-    """MODEL.md sections 6-7: v = w = 0 at top and bit, axial and torsion free: exactly two
+    """docs/model.md sections 6-7: v = w = 0 at top and bit, axial and torsion free: exactly two
     rigid-body modes, one axial (u uniform) and one torsional (theta_x uniform); every mode is
     pure (energy share > 0.999) because the linear blocks decouple."""
     case, fe = seed_like
@@ -563,7 +563,7 @@ def test_reduced_stiffness_and_damping_pieces(
     seed_like, seed_like_reduced, bit_force, inlet_velocity
 ):
     """K_r(f_c, U) = phi^T K_sys(f_c, U) phi and C_r = phi^T (alpha M_tot + beta K_sys + C_f(U))
-    phi + C_rigid at setpoints away from the reference (MODEL.md section 7), to 1e-9 of the
+    phi + C_rigid at setpoints away from the reference (docs/model.md section 7), to 1e-9 of the
     largest entry (the pieces are exact polynomials in f_c and U; round-off of the projection).
     C_rigid is c_1 / m on the axial and c_2 / J on the torsional rigid mode (mass-normalised rigid
     modes have phi_bit^2 = 1 / m and 1 / J)."""
@@ -597,7 +597,7 @@ def test_reduced_stiffness_and_damping_pieces(
 
 # -- 9. prestress -----------------------------------------------------------------------------
 def seed_case(pipe_elements: int = 42, collar_elements: int = 14) -> Case:
-    """The seed string of MODEL.md section 1 (1400 m pipe + 200 m collar)."""
+    """The seed string of docs/model.md section 1 (1400 m pipe + 200 m collar)."""
     return seed_like_case(
         pipe_elements=pipe_elements,
         collar_elements=collar_elements,
@@ -609,7 +609,7 @@ def seed_case(pipe_elements: int = 42, collar_elements: int = 14) -> Case:
 
 @pytest.mark.parametrize("inlet_velocity", [1.5, 3.0])
 def test_prestress_with_flow(inlet_velocity):
-    """Two sections with flow (MODEL.md section 5):
+    """Two sections with flow (docs/model.md section 5):
 
     - the top reaction of the FE static solution equals hook_load (1e-9 relative): the FE load
       vector and the integrated N_eff -> N_true agree;
@@ -637,7 +637,7 @@ def test_prestress_with_flow(inlet_velocity):
 def test_prestress_without_flow():
     """No flow: N_eff falls by the buoyed weight (rho - rho_f) A g per metre in each section
     (1e-9), N_eff(L) = -f_c; the seed data give the steel weight in air 1163.4 kN and the model's
-    weight (bit off bottom) 985.6 kN (MODEL.md section 5; 0.05 kN, the rounding of the quoted
+    weight (bit off bottom) 985.6 kN (docs/model.md section 5; 0.05 kN, the rounding of the quoted
     values)."""
     case = seed_case()
     fe = assemble(case)

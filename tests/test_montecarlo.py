@@ -1,4 +1,4 @@
-"""Monte Carlo studies of the random weight-on-hook (MODEL.md sections 8-9).
+"""Monte Carlo studies of the random weight-on-hook (docs/model.md sections 8-9).
 
 1. :class:`drillopt.uq.scenarios.ScenarioRunner`: a scenario's numbers do not depend on the batch it
    is in; against :func:`drillopt.dynamics.simulator.simulate` (a known failure by one ulp in the

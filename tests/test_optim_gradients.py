@@ -1,4 +1,4 @@
-"""Derivatives of the robust setpoint problem against finite differences (OPTIMIZATION.md).
+"""Derivatives of the robust setpoint problem against finite differences (docs/optimization.md).
 
 1. The AD Jacobian of the smooth per-scenario quantities (``rop``, ``severity_smooth``,
    ``wob_max_smooth``) of :func:`drillopt.optim.quantities.quantity_function` w.r.t.
@@ -66,7 +66,7 @@ from drillopt.dynamics.system import DynamicsOptions, reduced_system
 from drillopt.fe.fluid import fluid_state
 from drillopt.io.casefile import load_case
 from drillopt.optim.formulation import Formulation
-from drillopt.optim.problem import CriticalBitForce, ScenarioEvaluator
+from drillopt.optim.problem import ScenarioEvaluator
 from drillopt.optim.quantities import (
     QUANTITIES,
     SMOOTH,
@@ -76,6 +76,7 @@ from drillopt.optim.quantities import (
 )
 from drillopt.optim.rules import common_uniforms, gauss_scenarios, sample_scenarios
 from drillopt.optim.study import Limit, load_study
+from drillopt.reduced.critical import CriticalBitForce
 from drillopt.reduced.model import build_model
 from drillopt.reduced.prestress import critical_bit_force
 from drillopt.uq.laws import HookLoadBeta
@@ -480,7 +481,7 @@ def test_sample_rule_derivatives(disp, bit_force):
 @pytest.mark.parametrize("disp", list(DISPERSIONS))
 def test_sample_rule_is_the_hook_load_law(disp, bit_force):
     """The sample rule's hook loads are the Beta law's quantiles of the fixed uniforms,
-    W_k = w_1 + (w_2 - w_1) F^-1(u_k; alpha, beta) (OPTIMIZATION.md), its weights 1/N."""
+    W_k = w_1 + (w_2 - w_1) F^-1(u_k; alpha, beta) (docs/optimization.md), its weights 1/N."""
     kw = DISPERSIONS[disp]
     u = common_uniforms(1, 5)
     sc = sample_scenarios(W1, W2, bit_force, u, **kw)

@@ -1,4 +1,4 @@
-"""Tests of the two solvers of the setpoint problem (OPTIMIZATION.md "Solvers"):
+"""Tests of the two solvers of the setpoint problem (docs/optimization.md "Solvers"):
 :func:`drillopt.optim.scp.solve_scp` and :func:`drillopt.optim.ipopt.solve_ipopt`.
 
 Both run on analytic surrogate problems whose optimum is known in closed form (or by a 1-D root
@@ -16,7 +16,7 @@ Tolerances, from the solvers' stopping rules:
 - objective, relative: both points satisfy the rows to 1e-6 (the feasibility tolerance) and are
   stationary to the tolerances above; the objective error is first order in the violation
   (multipliers of order 1 to 10 on rows of order 1) and second order in the distance: 1e-5.
-- agreement of the two solvers' objectives: 1e-4 relative (OPTIMIZATION.md: they must agree).
+- agreement of the two solvers' objectives: 1e-4 relative (docs/optimization.md: they must agree).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from drillopt.optim.scp import solve_scp
 from drillopt.optim.study import Limit
 
 RPM = 2.0 * math.pi / 60.0  # rad/s
-#: bounds of z = (f_c N, U_in m/s, Omega rad/s): the defaults of OPTIMIZATION.md
+#: bounds of z = (f_c N, U_in m/s, Omega rad/s): the defaults of docs/optimization.md
 LOWER = np.array([20e3, 0.5, 40 * RPM])
 UPPER = np.array([200e3, 3.0, 200 * RPM])
 SPAN = UPPER - LOWER
@@ -153,7 +153,7 @@ class QuadraticSurrogate:
 
 
 class BitRockSteadyState:
-    """The steady bit-rock law of the seed (MODEL.md section 6, seed eq. 15), nominal (K = 1):
+    """The steady bit-rock law of the seed (docs/model.md section 6, seed eq. 15), nominal (K = 1):
     ROP = Z^2 (a2 WOB - a1) + Z a3 Omega, Z = Omega / sqrt(Omega^2 + e^2), WOB = f_c, and a
     linear limit quantity (f_c + r Omega) / w_ref served as the smooth severity."""
 

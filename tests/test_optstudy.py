@@ -145,7 +145,7 @@ def test_shipped_study_loads_in_si(seed_case) -> None:
 
 
 def test_shipped_study_is_below_the_seed_critical_bit_force() -> None:
-    # f_c,cr of the seed: 103.26 kN at 0.5 m/s down to 102.95 kN at 3 m/s (MODEL.md section 5).
+    # f_c,cr of the seed: 103.26 kN at 0.5 m/s down to 102.95 kN at 3 m/s (docs/model.md section 5).
     calls: list[float] = []
 
     def f_cr(u: float) -> float:

@@ -1,4 +1,5 @@
-"""The seed case (MODEL.md sections 1, 5, 7): reference numbers, analytic checks, regression."""
+"""The seed case (docs/model.md sections 1, 5, 7): reference numbers, analytic checks,
+regression."""
 
 import json
 import pathlib
@@ -32,7 +33,7 @@ def summary(model):
 
 
 def test_weights_match_spec(summary):
-    # MODEL.md section 5: steel weight in air 1163.4 kN, buoyed weight 985.6 kN (no flow)
+    # docs/model.md section 5: steel weight in air 1163.4 kN, buoyed weight 985.6 kN (no flow)
     assert summary.steel_weight_n / 1e3 == pytest.approx(1163.4, abs=0.05)
     assert summary.weight_no_flow_n / 1e3 == pytest.approx(985.6, abs=0.05)
     # buoyed weight is the steel weight times (1 - rho_f / rho), Archimedes
@@ -48,7 +49,7 @@ def test_hook_load_is_weight_minus_bit_force(seed, summary):
 
 
 def test_critical_bit_force(seed, summary):
-    # MODEL.md section 5: an Euler-Bernoulli check puts f_c,cr at about 103-105 kN
+    # docs/model.md section 5: an Euler-Bernoulli check puts f_c,cr at about 103-105 kN
     assert 103e3 <= summary.critical_bit_force_no_flow_n <= 105e3
     eb = assemble(seed, shear=False)
     from drillopt.reduced.prestress import critical_bit_force
@@ -144,7 +145,7 @@ def test_modes_are_pure_by_type(model):
 
 
 def test_fixed_basis_at_other_setpoints(model):
-    """MODEL.md section 7: the fixed basis against a fresh eigen-solve at other setpoints.
+    """docs/model.md section 7: the fixed basis against a fresh eigen-solve at other setpoints.
 
     Axial and torsional frequencies barely depend on the setpoint; the lateral ones move with
     the bit force, and the first ten lateral modes of a fresh solve are not all in the span of

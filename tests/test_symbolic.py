@@ -1,6 +1,6 @@
 """Symbolic/numeric consistency: CasADi Hessians of the energies vs the assembled matrices.
 
-MODEL.md section 3: element matrices come from Gauss quadrature of the energies with the same
+docs/model.md section 3: element matrices come from Gauss quadrature of the energies with the same
 shape functions as the CasADi energies; the Hessians must equal the sparse NumPy/SciPy matrices.
 """
 

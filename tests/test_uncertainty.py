@@ -1,4 +1,4 @@
-"""Tests of the Beta model of the weight-on-hook (MODEL.md section 8, seed eqs. 24-37)."""
+"""Tests of the Beta model of the weight-on-hook (docs/model.md section 8, seed eqs. 24-37)."""
 
 from __future__ import annotations
 
@@ -26,7 +26,8 @@ def seed_law(sigma: float) -> HookLoadBeta:
 
 
 def spec_alpha_beta(w1: float, w2: float, w0: float, sigma: float) -> tuple[float, float]:
-    """alpha, beta written as in MODEL.md section 8 (independent of the module's arrangement)."""
+    """alpha, beta written as in docs/model.md section 8 (independent of the module's
+    arrangement)."""
     x = (w0 - w1) / (w2 - w1)
     delta = sigma / w0
     delta_x = delta * w0 / (w0 - w1)
@@ -171,7 +172,7 @@ def test_sigma_too_large_message_states_the_bound() -> None:
     with pytest.raises(ValueError, match=r"^sigma: got 70000 N for w0 = 978000 N, expected") as e:
         seed_law(70e3)
     msg = str(e.value)
-    assert "must both exceed 2" in msg and "MODEL.md section 8" in msg
+    assert "must both exceed 2" in msg and "docs/model.md section 8" in msg
     bound = float(re.search(r"expected 0 < sigma < ([0-9.e+]+) N", msg).group(1))
     assert bound == pytest.approx(SEED_MAX_SIGMA, rel=1e-9)  # printed to 9 digits
     a, b = spec_alpha_beta(W1, W2, W0, 70e3)

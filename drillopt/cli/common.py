@@ -178,7 +178,7 @@ def load_study_arg(path: str):
 
     study = load_study(path)
     # the dynamics refuse buckled setpoints: check the bit-force bound against the model's
-    from drillopt.optim.problem import CriticalBitForce
+    from drillopt.reduced.critical import CriticalBitForce
 
     crit = CriticalBitForce(build_model(study.case), study.inlet_velocity.upper * 1.05)
     return load_study(path, critical_bit_force=crit)

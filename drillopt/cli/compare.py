@@ -74,7 +74,7 @@ def add_parser(sub) -> None:
         "compare",
         help="nominal vs robust setpoints: out-of-sample Monte Carlo and a verification grid",
         description="Solve both problems, evaluate both setpoints on a fresh Monte Carlo set and "
-        "on the verification grid (OPTIMIZATION.md 'Verification of an optimum').",
+        "on the verification grid (docs/optimization.md 'Verification of an optimum').",
     )
     c.add_argument("study", help="study TOML file")
     c.add_argument("--solver", choices=("ipopt", "scp"), default="ipopt")

@@ -246,7 +246,7 @@ def add_parser(sub) -> None:
         "montecarlo",
         help="Monte Carlo study of the random weight-on-hook: envelopes, dispersions, store",
         description="N realisations of the stochastic reduced model with a maximum-entropy "
-        "(Beta) hook load (MODEL.md sections 8-9), streamed to a Zarr store.",
+        "(Beta) hook load (docs/model.md sections 8-9), streamed to a Zarr store.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

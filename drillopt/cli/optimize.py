@@ -54,7 +54,7 @@ def add_parser(sub) -> None:
     o = sub.add_parser(
         "optimize",
         help="robust (or nominal) setpoint of a study file: max E[ROP] under limits",
-        description="Solve a study's robust or nominal problem (OPTIMIZATION.md).",
+        description="Solve a study's robust or nominal problem (docs/optimization.md).",
     )
     o.add_argument("study", help="study TOML file (e.g. studies/robust_vs_nominal.toml)")
     g = o.add_mutually_exclusive_group()

@@ -26,10 +26,10 @@ plain number in rpm (120) or an angular speed ('2 rev/s', '12.6 rad/s'); --flow 
 ('500 gpm', '1900 L/min'), converted to the inlet velocity U_i = Q / A_i of the top section's bore,
 or that velocity itself ('1.5 m/s'); --t-end and --dt seconds (0.5) or a time ('500 ms').
 --hook-load H sets the bit force f_c = w_2 - H, with w_2 = hook_load.maximum of the case
-(MODEL.md section 8: the mean hook load is w_0 = w_2 - f_c). The reported wob_kn is this setpoint
-f_c; mean_wob_n is the mean weight-on-bit -f_bit of the run. Progress goes to stderr (--quiet
-turns it off); with --json stdout holds one JSON object only. Exit status 2 on bad input or a
-diverged run (with --out, the steps computed before the divergence are saved).
+(docs/model.md section 8: the mean hook load is w_0 = w_2 - f_c). The reported wob_kn is this
+setpoint f_c; mean_wob_n is the mean weight-on-bit -f_bit of the run. Progress goes to stderr
+(--quiet turns it off); with --json stdout holds one JSON object only. Exit status 2 on bad input
+or a diverged run (with --out, the steps computed before the divergence are saved).
 """
 
 
@@ -225,7 +225,7 @@ def add_parser(sub) -> None:
     s = sub.add_parser(
         "simulate",
         help="one run of the nonlinear model: stick-slip metrics, plot, NetCDF result",
-        description="Simulate one run of the reduced nonlinear model (MODEL.md sections 6-7) "
+        description="Simulate one run of the reduced nonlinear model (docs/model.md sections 6-7) "
         "at a setpoint and report its drilling and stick-slip metrics.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -268,7 +268,7 @@ def add_parser(sub) -> None:
         "--start",
         choices=("seed", "steady"),
         default=d.start,
-        help=f"initial state (default {d.start}; MODEL.md section 6)",
+        help=f"initial state (default {d.start}; docs/model.md section 6)",
     )
     add_model_arguments(s)
     s.add_argument(

@@ -1,4 +1,4 @@
-"""Nonlinear forces of the seed's model (MODEL.md section 6; seed eq. 15).
+"""Nonlinear forces of the seed's model (docs/model.md section 6; seed eq. 15).
 
 Every function here uses only arithmetic and ``** 0.5``, so the same code evaluates on floats,
 NumPy arrays (elementwise) and CasADi SX/MX expressions (elementwise). The symbolic step
@@ -55,7 +55,7 @@ def smooth_ramp(g, d):
 
 
 def bit_rock(rop, bit_speed, a1, a2, a3, a4, a5, e):
-    """Force and torque of the rock on the bit, seed eq. 15 (MODEL.md section 6).
+    """Force and torque of the rock on the bit, seed eq. 15 (docs/model.md section 6).
 
     Parameters
     ----------
@@ -90,13 +90,13 @@ def bit_rock_axial_compliance(bit_speed, a2, e):
 
 
 def steady_rop(weight_on_bit, bit_speed, a1, a2, a3, e):
-    """The inverted law (MODEL.md section 6): ROP = Z^2 (a2 WOB - a1) + Z a3 w (m/s)."""
+    """The inverted law (docs/model.md section 6): ROP = Z^2 (a2 WOB - a1) + Z a3 w (m/s)."""
     z = regularised_sign(bit_speed, e)
     return z * z * (a2 * weight_on_bit - a1) + z * a3 * bit_speed
 
 
 def contact(v, w, spin, clearance, stiffness, friction, outer_radius):
-    """Borehole impact and rubbing at a node (MODEL.md section 6; seed's impact model).
+    """Borehole impact and rubbing at a node (docs/model.md section 6; seed's impact model).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """The symbolic Newmark step of the reduced equations and its rollout, in CasADi.
 
-Newmark's average-acceleration rule (beta = 1/4, gamma = 1/2; MODEL.md section 7) on
+Newmark's average-acceleration rule (beta = 1/4, gamma = 1/2; docs/model.md section 7) on
 
     M a + C(z) v + K(z) q = f(q, v, t) + b lambda,   b^T q = Omega t,
 
@@ -179,7 +179,7 @@ def _perturbation_direction(rs: ReducedSystem) -> np.ndarray:
 
 
 def _initial_state(rs: ReducedSystem, p, M, C, K, nl: NonlinearFunctions | None = None):
-    """x0 = (q0, v0, a0) for the start of ``rs.options`` (MODEL.md section 6).
+    """x0 = (q0, v0, a0) for the start of ``rs.options`` (docs/model.md section 6).
 
     With the full nonlinear forces ``nl``, a0 includes them; f_ke is affine in the
     accelerations, f = f(q0, v0, 0) + J a0, so a0 solves (M - J) a0 = ... exactly. The "steady"

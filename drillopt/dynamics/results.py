@@ -153,11 +153,11 @@ def stick_slip_metrics(
     Returns
     -------
     dict
-        ``stick_slip_severity`` (max - min bit speed) / (2 Omega) (OPTIMIZATION.md),
+        ``stick_slip_severity`` (max - min bit speed) / (2 Omega) (docs/optimization.md),
         ``stick_time_fraction``, ``mean_rop_m_per_s`` (time means with trapezoid weights),
         ``mean_rop_m_per_h``, ``mean_wob_n`` (mean of -f_bit), ``max_wob_n``,
         ``min_bit_speed_rad_per_s``, ``max_bit_speed_rad_per_s``,
-        ``negative_rop_fraction`` and ``first_negative_rop_s`` (MODEL.md section 6: the law's
+        ``negative_rop_fraction`` and ``first_negative_rop_s`` (docs/model.md section 6: the law's
         domain; NaN when ROP stays >= 0), ``max_top_drive_torque_n_m``, ``max_iterations``,
         ``mean_iterations``, ``max_lateral_displacement_m``, ``max_contact_force_n``,
         ``window_start_s``, ``window_end_s``.

@@ -269,7 +269,7 @@ def project(X: np.ndarray, R: np.ndarray) -> np.ndarray:
 
 def state_series(rs: ReducedSystem, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
     """Bit and node quantities of modal states (..., n): ROP, bit speed, bit force and torque
-    (the bit-rock law, MODEL.md section 6), lateral displacements v, w and the normal contact
+    (the bit-rock law, docs/model.md section 6), lateral displacements v, w and the normal contact
     force at every node (..., nodes). Row by row deterministic (:func:`project`)."""
     rop = project(V, rs.rows["bit_axial"])[..., 0]
     w_bit = project(V, rs.rows["bit_torsion"])[..., 0]
@@ -346,7 +346,8 @@ def simulate(
     progress: Callable[[float, float], None] | None = None,
     keep_states: bool = False,
 ) -> Result:
-    """Simulate ``case`` (MODEL.md sections 6-7) and return a :class:`~drillopt.dynamics.results.Result`.
+    """Simulate ``case`` (docs/model.md sections 6-7) and return a
+    :class:`~drillopt.dynamics.results.Result`.
 
     Parameters
     ----------

@@ -1,12 +1,12 @@
-"""The reduced nonlinear system in plain NumPy data (MODEL.md sections 6-7).
+"""The reduced nonlinear system in plain NumPy data (docs/model.md sections 6-7).
 
 :class:`ReducedSystem` gathers everything the time integration needs from a case and its
-:class:`~drillopt.reduced.modes.ReducedModel`: the matrix pieces, the rows of the basis at the bit, the top
-and every node, the bit-rock and contact constants, and the options that shape the equations.
-It holds no CasADi object, so it pickles and is shared by the symbolic step
+:class:`~drillopt.reduced.modes.ReducedModel`: the matrix pieces, the rows of the basis at the bit,
+the top and every node, the bit-rock and contact constants, and the options that shape the
+equations. It holds no CasADi object, so it pickles and is shared by the symbolic step
 (:mod:`drillopt.dynamics.newmark`) and the NumPy reference (:mod:`drillopt.dynamics.reference`).
 
-Equations (seed eqs. 19-23, MODEL.md section 7), in deviations from the prestressed state, with
+Equations (seed eqs. 19-23, docs/model.md section 7), in deviations from the prestressed state, with
 f_ke = f_se = 0 unless ``options.nonlinear`` (then phi^T (f_ke + f_se) is added to the
 right-hand side, :mod:`drillopt.fe.nonlinear`):
 
@@ -58,9 +58,9 @@ class DynamicsOptions:
         Switch the bit-rock law, the borehole contacts and all damping on or off.
     start : {"seed", "steady"}
         "seed": the prestressed configuration rotating rigidly at Omega with the steady ROP
-        (MODEL.md section 6); "steady": the steady twisted state of the setpoint plus a bit-speed
-        perturbation ``steady_perturbation`` (fraction of Omega) in the first torsional mode
-        (combined with the rigid torsional mode so that the top speed stays Omega).
+        (docs/model.md section 6); "steady": the steady twisted state of the setpoint plus a
+        bit-speed perturbation ``steady_perturbation`` (fraction of Omega) in the first torsional
+        mode (combined with the rigid torsional mode so that the top speed stays Omega).
     steady_perturbation : float
         See ``start``.
     initial_deflection : float or None
@@ -160,7 +160,7 @@ class ReducedSystem:
         rho A l e per node (kg m): the unbalance force is unbalance * Omega^2.
     hook_load_max : float
         w_2, the case's upper end of the hook-load support (N); the mean hook load of a
-        setpoint is w_0 = w_2 - f_c (MODEL.md section 8).
+        setpoint is w_0 = w_2 - f_c (docs/model.md section 8).
     rows : dict
         "bit_axial", "bit_torsion", "top_axial", "top_torsion" (n,), "v", "w", "torsion"
         (n_nodes, n): rows of phi.

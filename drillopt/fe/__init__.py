@@ -1,4 +1,4 @@
-"""Finite-element model of the drill-string (MODEL.md sections 2-5).
+"""Finite-element model of the drill-string (docs/model.md sections 2-5).
 
 The FE code is plain NumPy/SciPy; the symbolic twin used for consistency checks is
 :mod:`drillopt.fe.symbolic`.

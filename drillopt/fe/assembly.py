@@ -1,4 +1,4 @@
-"""Global sparse matrices of the string (MODEL.md sections 3-4).
+"""Global sparse matrices of the string (docs/model.md sections 3-4).
 
 :class:`FEModel` holds the element patterns of every element and assembles, on demand and as
 ``scipy.sparse.csr_matrix``, the structural mass M, stiffness K, the stabilizer springs, the
@@ -34,7 +34,7 @@ class FEModel:
     M, K, K_stab, M_f : scipy.sparse.csr_matrix
         Structural mass, elastic stiffness, stabilizer springs, fluid added mass.
     constrained : numpy.ndarray
-        DOFs held at zero: v and w at the top and at the bit (MODEL.md section 6).
+        DOFs held at zero: v and w at the top and at the bit (docs/model.md section 6).
     """
 
     case: Case
@@ -68,7 +68,7 @@ class FEModel:
 
     # -- geometric stiffness ----------------------------------------------------------
     def geometric_stiffness(self, axial_force_nodes: np.ndarray) -> sp.csr_matrix:
-        """K_g for an effective axial force linear on each element (MODEL.md section 3).
+        """K_g for an effective axial force linear on each element (docs/model.md section 3).
 
         Parameters
         ----------
@@ -86,7 +86,7 @@ class FEModel:
         """K_g for a uniform unit tension (1 N): K_g is linear in N_eff."""
         return self.geometric_stiffness(np.ones(self.mesh.n_nodes))
 
-    # -- fluid (MODEL.md section 4) ---------------------------------------------------
+    # -- fluid (docs/model.md section 4) ---------------------------------------------------
     def fluid(self, inlet_velocity: float | None = None) -> FluidState:
         """Fluid state at ``inlet_velocity`` (default: the case's)."""
         return fluid_state(self.case, self.mesh, inlet_velocity)
@@ -96,7 +96,7 @@ class FEModel:
 
         The pressure part of the seed's K_f (-A_i p_i + A_o p_o) turns the true axial force into
         the effective one: it is carried by :meth:`geometric_stiffness` through N_eff, not here
-        (MODEL.md sections 4-5). The seed's extra term in (-A_i dp_i/dx + A_o dp_o/dx) is also
+        (docs/model.md sections 4-5). The seed's extra term in (-A_i dp_i/dx + A_o dp_o/dx) is also
         in N_eff (its x-derivative), so it is not added again.
         """
         a_o = np.array([s.outer_area for s in self.case.sections])
@@ -107,7 +107,7 @@ class FEModel:
         return self._assemble("lateral_slope", self._per_section(coef))
 
     def fluid_damping(self, fluid: FluidState) -> sp.csr_matrix:
-        """C_f of MODEL.md section 4: drag (1/2 C_f rho_f D_o U_o + k) and Coriolis coupling
+        """C_f of docs/model.md section 4: drag (1/2 C_f rho_f D_o U_o + k) and Coriolis coupling
         2 (M_f U_i - chi rho_f A_o U_o) int N^T N' dx (not symmetric)."""
         fl = self.case.fluid
         d_o = np.array([s.outer_diameter for s in self.case.sections])
@@ -130,12 +130,12 @@ class FEModel:
         return f
 
     def gravity_load(self) -> np.ndarray:
-        """f_g: weight of the steel, rho A g per metre in +x (MODEL.md section 5)."""
+        """f_g: weight of the steel, rho A g per metre in +x (docs/model.md section 5)."""
         w = np.array([s.material.density * s.area * self.case.gravity for s in self.case.sections])
         return self.axial_load(self._per_section(w))
 
     def fluid_load(self, fluid: FluidState) -> np.ndarray:
-        """f_f = int (M_f g - A_i dp_i/dx - 1/2 C_f rho_f D_o U_o^2) N_u^T dx (MODEL.md s. 4).
+        """f_f = int (M_f g - A_i dp_i/dx - 1/2 C_f rho_f D_o U_o^2) N_u^T dx (docs/model.md s. 4).
 
         With the hydrostatic bore pressure of the spec the first two terms cancel.
         """
@@ -173,7 +173,7 @@ def _stack_patterns(pats: list[ElementPatterns], mesh: Mesh) -> dict[str, np.nda
 
 
 def assemble(case: Case, shear: bool = True) -> FEModel:
-    """Build the FE model of ``case`` (MODEL.md sections 3-4).
+    """Build the FE model of ``case`` (docs/model.md sections 3-4).
 
     Parameters
     ----------
@@ -205,7 +205,7 @@ def assemble(case: Case, shear: bool = True) -> FEModel:
     ones = np.ones(mesh.n_elements)
     M = asm("mass", ones)
     K = asm("stiffness", ones)
-    # added fluid mass (M_f + chi rho_f A_o), MODEL.md section 4; independent of the flow
+    # added fluid mass (M_f + chi rho_f A_o), docs/model.md section 4; independent of the flow
     rho_f = case.fluid.density
     d_ch = case.borehole.diameter
     m_add = []

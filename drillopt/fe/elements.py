@@ -1,4 +1,4 @@
-"""Element matrices of the 3D Timoshenko element by Gauss quadrature (MODEL.md section 3).
+"""Element matrices of the 3D Timoshenko element by Gauss quadrature (docs/model.md section 3).
 
 Each matrix is the Hessian of a quadratic energy density integrated over the element with the
 shape functions of :mod:`drillopt.fe.shape`:
@@ -7,9 +7,9 @@ shape functions of :mod:`drillopt.fe.shape`:
   (time derivatives; quadratic part of seed eqs. 2-3);
 - stiffness: U = 1/2 int [E A u_x^2 + G I_p thx_x^2 + E I (thy_x^2 + thz_x^2)
   + k_s G A ((v_x - thz)^2 + (w_x + thy)^2)] dx (quadratic part of seed eqs. 4-6; torsion uses
-  G I_p as MODEL.md section 3 fixes, subscript x meaning d/dx);
+  G I_p as docs/model.md section 3 fixes, subscript x meaning d/dx);
 - geometric stiffness: U_g = 1/2 int N_eff [v_x^2 + w_x^2 + (I_p / A) thx_x^2] dx, with N_eff
-  linear on the element (MODEL.md sections 3 and 5).
+  linear on the element (docs/model.md sections 3 and 5).
 
 The lateral "patterns" below are the building blocks of the fluid matrices of section 4.
 """

@@ -1,10 +1,10 @@
-"""Drilling-fluid quantities along the string (MODEL.md section 4; seed eqs. 10-14).
+"""Drilling-fluid quantities along the string (docs/model.md section 4; seed eqs. 10-14).
 
 Fluid flows down inside the string and up the annulus. With the inlet velocity U_in inside the
 top section, continuity gives Q = U_in A_i,top and, in each section, U_i = Q / A_i and
 U_o = Q / A_ch with A_ch = pi/4 (D_ch^2 - D_o^2).
 
-Pressures (MODEL.md section 4):
+Pressures (docs/model.md section 4):
 
 - inside: p_i(x) = rho_f g x + p_cte (hydrostatic; the model has no friction inside);
 - annulus: p_o(0) = 0 and dp_o/dx = rho_f g + F_fo / A_o in each section, continuous at the
@@ -16,7 +16,7 @@ Pressures (MODEL.md section 4):
 
 So p_cte is the gauge pressure the pump delivers at the top of the string. Every velocity is
 proportional to U_in, so F_fo, the drag and the Coriolis terms are polynomial in U_in: the
-assembly uses that to split the fluid matrices into pieces (MODEL.md section 7).
+assembly uses that to split the fluid matrices into pieces (docs/model.md section 7).
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def annulus_area(case: Case) -> np.ndarray:
 
 
 def fluid_state(case: Case, mesh: Mesh, inlet_velocity: float | None = None) -> FluidState:
-    """Evaluate the fluid relations of MODEL.md section 4 at ``inlet_velocity`` (m/s).
+    """Evaluate the fluid relations of docs/model.md section 4 at ``inlet_velocity`` (m/s).
 
     Parameters
     ----------

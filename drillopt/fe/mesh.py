@@ -2,7 +2,7 @@
 
 DOF order (named once, here): each node carries 6 DOFs in the order
 ``u v w theta_x theta_y theta_z`` (axial, lateral y, lateral z, torsion, rotations about y and
-z; MODEL.md section 2). Global DOF of component ``c`` at node ``n`` is ``6 n + c``; an element
+z; docs/model.md section 2). Global DOF of component ``c`` at node ``n`` is ``6 n + c``; an element
 between nodes ``n`` and ``n + 1`` owns the contiguous DOFs ``6 n ... 6 n + 11``. (The seed orders
 an element's DOFs ``u1 v1 thz1 w1 thy1 thx1 ...``; only the naming differs.)
 """
@@ -100,7 +100,7 @@ class Mesh:
 
 
 def build_mesh(case: Case) -> Mesh:
-    """Split each section into its number of equal elements (MODEL.md section 1)."""
+    """Split each section into its number of equal elements (docs/model.md section 1)."""
     xs = [np.zeros(1)]
     sec_of_el = []
     x0 = 0.0

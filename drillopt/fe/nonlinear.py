@@ -1,4 +1,4 @@
-"""The full nonlinear forces f_ke and f_se from the element energies (MODEL.md sections 2, 7).
+"""The full nonlinear forces f_ke and f_se from the element energies (docs/model.md sections 2, 7).
 
 The seed's results switch off two forces of its model (seed eqs. 2-6, f_ke = f_se = 0): the
 non-quadratic part of the kinetic energy (gyroscopic and centripetal coupling through the spin
@@ -9,7 +9,7 @@ points, sums them over the elements with the element shape functions
 by algorithmic differentiation:
 
 - f_se = -dU_h/dq with U_h = U - U_2, the strain energy minus its quadratic part (the quadratic
-  part is [K]; MODEL.md section 3);
+  part is [K]; docs/model.md section 3);
 - f_ke = -(d/dt dT_h/dq' - dT_h/dq) (Lagrange's equations) with T_h = T - 1/2 q'^T M q'; it
   depends on the accelerations through d/dt.
 
@@ -20,8 +20,8 @@ Jacobian in the displacements and accelerations: the stiffness and mass of the l
 is the skew gyroscopic matrix -d f_ke / d v (rho I_p Omega coupling theta_y' and theta_z'), which
 the linear model, its modes and its buckling limit do not contain.
 
-Kinematics (a choice, stated here and in the issue note). MODEL.md section 2 restates the seed's
-displacement field (seed eq. 6), u_x = u - y theta_z + z theta_y with the *material* section
+Kinematics (a choice, stated here and in the issue note). docs/model.md section 2 restates the
+seed's displacement field (seed eq. 6), u_x = u - y theta_z + z theta_y with the *material* section
 coordinates y, z, and the seed's angular velocity omega_x = theta_x' + theta_y theta_z'. Both
 describe theta_y, theta_z as tilts applied *after* the spin (about the spun axes), while the
 linear model (the shear strains v' - theta_z, w' + theta_y of [K], and every boundary condition,
@@ -49,14 +49,14 @@ phi_z + i phi_y = exp(i theta_x) (theta_z + i theta_y); seed: the unrotated thet
     gamma_xy = 2 E_xy = a - phi_z (1 + u_x,x) - kappa z,
     gamma_xz = 2 E_xz = b + phi_y (1 + u_x,x) + kappa y,
 
-(engineering shear strains, as in the linear strains of MODEL.md section 2). The shear modulus:
+(engineering shear strains, as in the linear strains of docs/model.md section 2). The shear modulus:
 k_s G on the section-average shear (the Timoshenko correction), G on the part linear in y, z
-(St Venant torsion of the tube), so that the quadratic part is exactly [K] of MODEL.md section 3
-(which has G I_p for torsion; D = diag(E, k_s G, k_s G) on everything would give k_s G I_p).
+(St Venant torsion of the tube), so that the quadratic part is exactly [K] of docs/model.md section
+3 (which has G I_p for torsion; D = diag(E, k_s G, k_s G) on everything would give k_s G I_p).
 
 The reduced equations carry deviations from the prestressed state; U_h is evaluated on the
 deviation: the prestress's axial strain (below 1e-3) is neglected inside the cubic and quartic
-terms, its quadratic effect being K_g (MODEL.md section 5).
+terms, its quadratic effect being K_g (docs/model.md section 5).
 """
 
 from __future__ import annotations
@@ -276,7 +276,7 @@ def strain_density(f: dict, c: dict, kinematics: str, cos, sin):
 
 
 def quadratic_strain_density(f: dict, c: dict):
-    """The quadratic part: the density of [K] (MODEL.md section 3; fe/symbolic.py)."""
+    """The quadratic part: the density of [K] (docs/model.md section 3; fe/symbolic.py)."""
     E, A, I = c["E"], c["A"], c["I"]
     sv = f["dv"] - f["tz"]
     sw = f["dw"] + f["ty"]
@@ -289,13 +289,13 @@ def quadratic_strain_density(f: dict, c: dict):
 
 
 def kinetic_density(tx_dot, ty, tz_dot, c: dict, kinematics: str):
-    """Non-quadratic kinetic energy per unit length (MODEL.md section 2, seed eqs. 2-3):
+    """Non-quadratic kinetic energy per unit length (docs/model.md section 2, seed eqs. 2-3):
     1/2 rho I_p [(theta_x' -+ theta_y theta_z')^2 - theta_x'^2] (dots are time derivatives;
     minus for the consistent kinematics, plus for the seed's).
 
-    The quartic term 1/2 rho I_p theta_y^2 theta_z'^2 is MODEL.md's; the exact spin-last rotation
-    would also give -1/2 rho I theta_y^2 theta_z'^2 (from I cos^2(theta_y) theta_z'^2), i.e.
-    (I_p - I) instead of I_p. Kept as the spec states it: with theta ~ 1e-3 rad it is 1e-6 of
+    The quartic term 1/2 rho I_p theta_y^2 theta_z'^2 is docs/model.md's; the exact spin-last
+    rotation would also give -1/2 rho I theta_y^2 theta_z'^2 (from I cos^2(theta_y) theta_z'^2),
+    i.e. (I_p - I) instead of I_p. Kept as the spec states it: with theta ~ 1e-3 rad it is 1e-6 of
     the gyroscopic term.
     """
     sgn = -1.0 if kinematics == "consistent" else 1.0

@@ -6,7 +6,7 @@ field), its gradient grad p by complex-step differentiation (exact to round-off)
 Green-Lagrange tensor E = 1/2 (H + H^T + H^T H) (seed eq. 5) at every point of a polar
 quadrature of the annular section (Gauss-Legendre in r with weight r, equispaced angles), and
 summed with the same Gauss points along the elements. The kinetic energy is the spec's formula
-(MODEL.md section 2) evaluated on the fields. Slow (Python loops over elements); for tests.
+(docs/model.md section 2) evaluated on the fields. Slow (Python loops over elements); for tests.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ _H = 1e-30  # complex step
 
 def displacement(g: np.ndarray, y, z, kinematics: str) -> np.ndarray:
     """Displacement p = (u_x, u_y, u_z) of the section point (y, z) for the fields
-    g = (u, v, w, theta_x, theta_y, theta_z) (MODEL.md section 2; module docstring of
+    g = (u, v, w, theta_x, theta_y, theta_z) (docs/model.md section 2; module docstring of
     :mod:`drillopt.fe.nonlinear` for the consistent field). Works on complex values."""
     u, v, w, tx, ty, tz = g
     c, s = np.cos(tx), np.sin(tx)
@@ -116,7 +116,7 @@ def kinetic_energy(
     gauss: int = NONLINEAR_GAUSS_POINTS,
 ) -> float:
     """T = 1/2 int rho [A |u'|^2 + I_p (theta_x' -+ theta_y theta_z')^2 + I (theta_y'^2 +
-    theta_z'^2)] dx (MODEL.md section 2; dots are time derivatives; minus: consistent)."""
+    theta_z'^2)] dx (docs/model.md section 2; dots are time derivatives; minus: consistent)."""
     check_kinematics(kinematics)
     sgn = -1.0 if kinematics == "consistent" else 1.0
     q, qd = np.asarray(q, float), np.asarray(qd, float)

@@ -1,11 +1,11 @@
-"""Shape functions of the two-node 3D Timoshenko element (MODEL.md section 3).
+"""Shape functions of the two-node 3D Timoshenko element (docs/model.md section 3).
 
 Axial u and torsion theta_x use linear shape functions. Bending uses the shear-locking-free
 interdependent interpolation (cubic displacement, quadratic rotation) of Friedman and Kosmatka
 (1993) with the shear parameter Phi = 12 E I / (k_s G A l^2); Phi = 0 gives Euler-Bernoulli.
 
 In the x-y plane the pair is (v, theta_z) with theta_z = v' for Euler-Bernoulli; in the x-z plane
-the pair is (w, -theta_y) (theta_y = -w'), MODEL.md section 2.
+the pair is (w, -theta_y) (theta_y = -w'), docs/model.md section 2.
 
 The functions here return numbers for a numeric local coordinate; both the NumPy element
 matrices (:mod:`drillopt.fe.elements`) and the CasADi energies (:mod:`drillopt.fe.symbolic`)

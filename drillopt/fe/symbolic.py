@@ -1,4 +1,4 @@
-"""The quadratic energies of the string as CasADi expressions (MODEL.md sections 2-4).
+"""The quadratic energies of the string as CasADi expressions (docs/model.md sections 2-4).
 
 This is the symbolic twin of :mod:`drillopt.fe.elements`: the same shape functions and Gauss
 points, but the energy densities are written as scalar formulas of the field values and their

@@ -3,7 +3,7 @@
 All values are stored in SI units (m, kg, s, N, Pa, rad). Field units (rpm, in, klbf, gpm)
 appear only in case files and reports, converted by :mod:`drillopt.io.units`.
 
-The data of the seed paper (Ritto, Soize and Sampaio 2009; MODEL.md section 1) ships as the
+The data of the seed paper (Ritto, Soize and Sampaio 2009; docs/model.md section 1) ships as the
 built-in case ``ritto2009``; see :func:`drillopt.io.casefile.load_case`.
 """
 
@@ -37,7 +37,7 @@ class Material:
 
     @property
     def shear_modulus(self) -> float:
-        """G = E / (2 (1 + nu)) (Pa), MODEL.md section 1."""
+        """G = E / (2 (1 + nu)) (Pa), docs/model.md section 1."""
         return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
 
 
@@ -45,7 +45,7 @@ class Material:
 class Section:
     """A tubular section of the string (drill pipe, heavy-weight pipe, collar, ...).
 
-    Sections are listed from the top (x = 0) to the bit. Properties follow MODEL.md section 1.
+    Sections are listed from the top (x = 0) to the bit. Properties follow docs/model.md section 1.
 
     Attributes
     ----------
@@ -105,7 +105,7 @@ class Borehole:
 class Stabilizer:
     """Lateral spring on v and w at ``position`` (m from the top); ``stiffness`` in N/m.
 
-    Seed eq. 9; MODEL.md section 3.
+    Seed eq. 9; docs/model.md section 3.
     """
 
     position: float
@@ -114,7 +114,7 @@ class Stabilizer:
 
 @dataclass(frozen=True)
 class Fluid:
-    """Drilling fluid, MODEL.md section 4.
+    """Drilling fluid, docs/model.md section 4.
 
     Attributes
     ----------
@@ -137,7 +137,7 @@ class Fluid:
 
 @dataclass(frozen=True)
 class BitRock:
-    """Constants of the bit-rock law (seed eq. 15; MODEL.md section 6).
+    """Constants of the bit-rock law (seed eq. 15; docs/model.md section 6).
 
     Attributes
     ----------
@@ -165,7 +165,7 @@ class BitRock:
 
 @dataclass(frozen=True)
 class Contact:
-    """Borehole impact and rubbing (MODEL.md section 6).
+    """Borehole impact and rubbing (docs/model.md section 6).
 
     ``stiffness`` is k_ip (N/m), ``friction`` is mu_ip (-).
     """
@@ -176,7 +176,7 @@ class Contact:
 
 @dataclass(frozen=True)
 class Damping:
-    """Damping (MODEL.md sections 1 and 7).
+    """Damping (docs/model.md sections 1 and 7).
 
     Attributes
     ----------
@@ -206,7 +206,7 @@ class OperatingPoint:
 
 @dataclass(frozen=True)
 class HookLoadSupport:
-    """Support ]w_1, w_2[ of the random weight-on-hook (MODEL.md section 8), in N.
+    """Support ]w_1, w_2[ of the random weight-on-hook (docs/model.md section 8), in N.
 
     ``maximum`` is the case input the seed calls w_2 (1078 kN); it is not the model's computed
     weight (:func:`drillopt.reduced.prestress.weight`).
@@ -218,7 +218,8 @@ class HookLoadSupport:
 
 @dataclass(frozen=True)
 class Excitation:
-    """Optional lateral excitation (MODEL.md section 7); both off (0) by default, as in the seed.
+    """Optional lateral excitation (docs/model.md section 7); both off (0) by default, as in the
+    seed.
 
     Attributes
     ----------
@@ -238,7 +239,7 @@ KINEMATICS = ("consistent", "seed")
 
 @dataclass(frozen=True)
 class ModelOptions:
-    """Which forces of the model are on (MODEL.md section 7).
+    """Which forces of the model are on (docs/model.md section 7).
 
     Attributes
     ----------
@@ -269,7 +270,7 @@ class ModelOptions:
 
 @dataclass(frozen=True)
 class Basis:
-    """How many normal modes of each type the reduced basis keeps (MODEL.md section 7)."""
+    """How many normal modes of each type the reduced basis keeps (docs/model.md section 7)."""
 
     axial: int = 10
     torsional: int = 10

@@ -10,7 +10,7 @@ found is reported at once in a single :class:`CaseError`, one line per problem, 
 with ``repr`` so that ``load_case(save_case(case))`` gives an equal case.
 
 The built-in cases live in ``drillopt/cases/*.toml``; ``ritto2009`` is the seed's data
-(MODEL.md section 1).
+(docs/model.md section 1).
 """
 
 from __future__ import annotations

@@ -1,1 +1,1 @@
-"""Robust setpoint optimisation (OPTIMIZATION.md)."""
+"""Robust setpoint optimisation (docs/optimization.md)."""

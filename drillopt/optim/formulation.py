@@ -1,6 +1,6 @@
 """Objective and limits of a study as functions of an :class:`~drillopt.optim.problem.Evaluation`.
 
-Both solvers use this module, so they solve the same problem (OPTIMIZATION.md "Objective",
+Both solvers use this module, so they solve the same problem (docs/optimization.md "Objective",
 "Limits"). Decision s in [0, 1]^3 (z = lower + s (upper - lower)); auxiliary variables of the
 CVaR limits (Rockafellar-Uryasev: t_j and u_jk >= 0 for each CVaR limit j and scenario k).
 

@@ -1,4 +1,4 @@
-"""Solver 1: Ipopt through CasADi ``nlpsol`` (OPTIMIZATION.md "Solvers").
+"""Solver 1: Ipopt through CasADi ``nlpsol`` (docs/optimization.md "Solvers").
 
 The NLP is x = (s, aux): s in [0, 1]^3 the scaled decision, aux the CVaR variables of
 :class:`~drillopt.optim.formulation.Formulation`; minimise its objective subject to its rows

@@ -8,7 +8,7 @@ the scenarios (CasADi ``map``, one call per evaluation; :mod:`drillopt.optim.qua
 returns an :class:`Evaluation`: per-scenario values and their gradients w.r.t. z, by the chain
 rule through p_k = (f_c, U_in, Omega, dW_k(f_c)), and the weights with their gradients.
 
-The per-scenario limit quantities g_k (OPTIMIZATION.md "Limits"):
+The per-scenario limit quantities g_k (docs/optimization.md "Limits"):
 
 - stick_slip: the smooth severity (the exact one is reported beside it);
 - buckling: WOBmax_k / f_c,cr(U_in), with the model's critical bit force as a function of the
@@ -16,7 +16,7 @@ The per-scenario limit quantities g_k (OPTIMIZATION.md "Limits"):
   of degree 3 in U_in^2 through 7 exact eigen-solves; the fit's error is reported);
 - hole_cleaning: the cuttings concentration ROP A_bit / (ROP A_bit + Q), A_bit = pi D_ch^2 / 4,
   Q = U_in A_i (top section);
-- pump: the pump pressure p_cte(U_in) = c_p U_in^2 (MODEL.md section 4; every term of p_cte is
+- pump: the pump pressure p_cte(U_in) = c_p U_in^2 (docs/model.md section 4; every term of p_cte is
   proportional to U_in^2, c_p from the model's fluid state at U_in = 1 m/s), deterministic.
 
 Forms: "expectation" sum_k w_k g_k <= max; "cvar" by Rockafellar-Uryasev,
@@ -39,8 +39,8 @@ from drillopt.dynamics.system import reduced_system
 from drillopt.fe.fluid import fluid_state
 from drillopt.optim.quantities import QUANTITIES, Window, jacobian_function, quantity_function
 from drillopt.optim.rules import ScenarioSet, nominal_scenarios, scenario_rule
+from drillopt.reduced.critical import CriticalBitForce
 from drillopt.reduced.model import build_model
-from drillopt.reduced.prestress import critical_bit_force
 
 #: the per-scenario limit quantity of each limit (smooth for the solvers, exact for reports)
 LIMIT_QUANTITY = {
@@ -50,31 +50,6 @@ LIMIT_QUANTITY = {
 }
 #: relative width of the logistic smoothing of a chance constraint's indicator
 CHANCE_WIDTH = 0.02
-
-
-class CriticalBitForce:
-    """f_c,cr(U_in): a polynomial of degree 3 in U_in^2 through 7 exact eigen-solves on
-    [0, u_max] (Chebyshev points in U_in^2), with its derivative. ``max_fit_error`` is the
-    largest difference to exact solves at the midpoints (N)."""
-
-    def __init__(self, model, u_max: float) -> None:
-        fe = model.fe
-        case = model.case
-        k = np.arange(7)
-        s = 0.5 * u_max**2 * (1 - np.cos(np.pi * (k + 0.5) / 7))  # Chebyshev points in U^2
-        vals = [critical_bit_force(fe, fluid_state(case, fe.mesh, float(np.sqrt(x)))) for x in s]
-        self.coef = np.polyfit(s, vals, 3)
-        mids = 0.5 * (s[1:] + s[:-1])
-        exact = [
-            critical_bit_force(fe, fluid_state(case, fe.mesh, float(np.sqrt(x)))) for x in mids
-        ]
-        self.max_fit_error = float(np.max(np.abs(np.polyval(self.coef, mids) - exact)))
-
-    def __call__(self, u: float) -> float:
-        return float(np.polyval(self.coef, u * u))
-
-    def derivative(self, u: float) -> float:
-        return float(np.polyval(np.polyder(self.coef), u * u) * 2 * u)
 
 
 @dataclass
@@ -298,4 +273,4 @@ class ScenarioEvaluator:
         return ev
 
 
-__all__ = ["CHANCE_WIDTH", "CriticalBitForce", "Evaluation", "LIMIT_QUANTITY", "ScenarioEvaluator"]
+__all__ = ["CHANCE_WIDTH", "Evaluation", "LIMIT_QUANTITY", "ScenarioEvaluator"]

@@ -1,6 +1,7 @@
-"""Per-scenario quantities of the robust optimisation as CasADi functions of p (OPTIMIZATION.md).
+"""Per-scenario quantities of the robust optimisation as CasADi functions of p
+(docs/optimization.md).
 
-One scenario is one run of the reduced model at p = (f_c, U_in, Omega, dW) (MODEL.md sections
+One scenario is one run of the reduced model at p = (f_c, U_in, Omega, dW) (docs/model.md sections
 6-8) from the start of the study (``"steady"`` by default) to t_end; over the window
 [t_a, t_end] it gives
 

@@ -1,9 +1,9 @@
 """Scenario rules of the expectation over W_0, with their derivatives w.r.t. the bit force.
 
-The Beta law of W_0 (MODEL.md section 8) has its mean at w_0 = w_2 - f_c, so choosing the bit
+The Beta law of W_0 (docs/model.md section 8) has its mean at w_0 = w_2 - f_c, so choosing the bit
 force moves the scenarios: the deviations dW_k = W_k - w_0 and, for the Gauss rule, the weights
 depend on f_c through alpha(w_0), beta(w_0) (and sigma = delta w_0 when the study gives delta).
-Both rules return the derivatives d dW_k / d f_c and d w_k / d f_c (OPTIMIZATION.md
+Both rules return the derivatives d dW_k / d f_c and d w_k / d f_c (docs/optimization.md
 "Expectation over W_0"):
 
 - :func:`gauss_scenarios`: the n-point Gauss-Jacobi rule (nodes z_k of the standardised variable,
@@ -31,7 +31,7 @@ import numpy as np
 from scipy import integrate, special
 from scipy.linalg import eigh_tridiagonal
 
-# MODEL.md section 8: alpha, beta of (w1, w2, w0, sigma); arithmetic only, so it also builds
+# docs/model.md section 8: alpha, beta of (w1, w2, w0, sigma); arithmetic only, so it also builds
 # the CasADi expressions differentiated here
 from drillopt.uq.laws import _alpha_beta
 

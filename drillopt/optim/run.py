@@ -209,7 +209,7 @@ def out_of_sample(
     wob = met["max_wob_n"][ok]
     lim = {lm.name: lm for lm in study.limits}
     from drillopt.fe.fluid import fluid_state
-    from drillopt.optim.problem import CriticalBitForce
+    from drillopt.reduced.critical import CriticalBitForce
     from drillopt.reduced.model import build_model
 
     model = build_model(study.case)

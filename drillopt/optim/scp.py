@@ -1,4 +1,4 @@
-"""Solver 2: sequential convex programming with cvxpy (OPTIMIZATION.md "Solvers", item 2).
+"""Solver 2: sequential convex programming with cvxpy (docs/optimization.md "Solvers", item 2).
 
 The problem is the one of :class:`~drillopt.optim.formulation.Formulation` (the same objective
 and rows as :func:`~drillopt.optim.ipopt.solve_ipopt`), in the scaled decision

@@ -1,6 +1,6 @@
 """Study files of the robust setpoint optimisation (TOML, validated on load).
 
-A study file states the problem of OPTIMIZATION.md: the case, the three decision variables and
+A study file states the problem of docs/optimization.md: the case, the three decision variables and
 their bounds, the uncertainty of the hook load, the simulation window, the rule of the
 expectation over W_0, the objective, the limits, the solver settings and the verification of
 an optimum. Quantities are strings with units (``"80 kN"``, ``"120 rpm"``, ``"500 gpm"``),
@@ -23,19 +23,19 @@ Schema (defaults in parentheses; ``[decision]`` and ``[uncertainty]`` have no de
   (forces) and ``start`` (default: the case's operating point, clipped into the bounds). A hook
   load decision gives the mean hook load w_0 and is stored as the bit-force decision
   f_c = w_2 - w_0 (its bounds swap). Both must keep w_0 strictly inside ]w_1, w_2[ of the case
-  (MODEL.md section 8), i.e. 0 < f_c < w_2 - w_1.
+  (docs/model.md section 8), i.e. 0 < f_c < w_2 - w_1.
 - ``[decision.rotary_speed]``: Omega, a plain number is rpm, else an angular speed; > 0.
 - ``[decision.flow]``: an inlet velocity U_i (``"1.5 m/s"``) or a flow rate Q (``"500 gpm"``),
   stored as U_i = Q / A_i of the top section (as ``drillopt simulate --flow``); >= 0.
 - ``[uncertainty]``: exactly one of ``sigma`` (the standard deviation of W_0, a force) and
   ``delta`` (sigma = delta w_0, so sigma follows the setpoint; at the start point it is
-  delta (w_2 - f_c,start)). sigma must keep the Beta law valid (alpha, beta > 2, MODEL.md
+  delta (w_2 - f_c,start)). sigma must keep the Beta law valid (alpha, beta > 2, docs/model.md
   section 8) over the whole bit-force range.
 - ``[simulation]``: ``t_end`` (20 s), ``window_start`` (10 s; 0 <= window_start < t_end),
   ``dt`` (the default of :class:`drillopt.dynamics.system.DynamicsOptions`, 2 ms;
   < t_end - window_start), ``start`` (``"steady"`` or ``"seed"``; ``"steady"``, as
-  OPTIMIZATION.md "Start and window" asks), ``perturbation`` (0.01, the steady start's bit-speed
-  perturbation as a fraction of Omega, in ]-1, 1[; only with ``start = "steady"``).
+  docs/optimization.md "Start and window" asks), ``perturbation`` (0.01, the steady start's
+  bit-speed perturbation as a fraction of Omega, in ]-1, 1[; only with ``start = "steady"``).
 - ``[scenarios]``: ``rule`` (``"gauss"``: Gauss-Jacobi nodes of the Beta law, or ``"sample"``:
   sample average with common random numbers), ``n`` (5, nodes or draws, >= 1), ``seed`` (1,
   >= 0, used by ``"sample"``, stored in any case).
@@ -43,13 +43,13 @@ Schema (defaults in parentheses; ``[decision]`` and ``[uncertainty]`` have no de
 - ``[limits.stick_slip]``, ``[limits.buckling]``, ``[limits.hole_cleaning]``,
   ``[limits.pump]``: see :class:`Limit` and :data:`LIMIT_DEFAULTS`. ``beta`` is only allowed
   with ``form = "cvar"`` and ``eps`` only with ``form = "chance"``; buckling takes only
-  ``"cvar"`` or ``"chance"`` (OPTIMIZATION.md "Limits").
+  ``"cvar"`` or ``"chance"`` (docs/optimization.md "Limits").
 - ``[solver]``: ``ipopt_max_iter`` (100), ``ipopt_tol`` (1e-6), ``scp_max_iter`` (50),
   ``scp_trust_region`` (0.2, in ]0, 1], in the decisions scaled to [0, 1] by their bounds),
   ``scp_tol`` (1e-4).
 - ``[verification]``: ``grid`` ([5, 3, 5], points per decision in the order of
   :data:`DECISIONS`, each >= 2), ``slice`` ([21, 21], bit force x rotary speed at the optimal
-  flow, each >= 2), ``out_of_sample`` (200, >= 1; OPTIMIZATION.md asks for >= 200 draws, which
+  flow, each >= 2), ``out_of_sample`` (200, >= 1; docs/optimization.md asks for >= 200 draws, which
   the shipped study uses), ``out_of_sample_seed`` (2, >= 0, different from ``scenarios.seed``).
 
 Order of the decisions. Everywhere in this module (bounds, start point, the verification grid)
@@ -59,7 +59,7 @@ the decisions are in the order of the model's parameter vector p = (f_c, U_in, O
 
 Critical bit force. The reduced model of the dynamics is built on the prestressed straight
 string and is not valid for a buckled one, so the dynamics refuse a bit force above the model's
-critical bit force f_c,cr(U_i) (MODEL.md section 5, about 103 kN for the seed case: 103.26 kN
+critical bit force f_c,cr(U_i) (docs/model.md section 5, about 103 kN for the seed case: 103.26 kN
 at U_i = 0.5 m/s, 102.95 kN at 3 m/s). :func:`load_study` checks the upper bit-force bound
 against it when it is given the function ``critical_bit_force`` (f_c,cr in N of U_i in m/s).
 The optimiser itself keeps the dynamic weight-on-bit below f_c,cr through the buckling limit.
@@ -167,7 +167,7 @@ class StudyError(ValueError):
 
 @dataclass(frozen=True)
 class Decision:
-    """One decision variable of the optimisation (OPTIMIZATION.md "Decision variables").
+    """One decision variable of the optimisation (docs/optimization.md "Decision variables").
 
     Attributes
     ----------
@@ -206,7 +206,7 @@ class Decision:
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """Dispersion of the hook load W_0 (MODEL.md section 8). Exactly one field is not None.
+    """Dispersion of the hook load W_0 (docs/model.md section 8). Exactly one field is not None.
 
     Attributes
     ----------
@@ -222,7 +222,7 @@ class Uncertainty:
 
 @dataclass(frozen=True)
 class SimulationSettings:
-    """Time integration and the window of the per-scenario quantities (OPTIMIZATION.md).
+    """Time integration and the window of the per-scenario quantities (docs/optimization.md).
 
     Attributes
     ----------
@@ -234,7 +234,7 @@ class SimulationSettings:
     dt : float
         Time step (s), < t_end - window_start.
     start : str
-        ``"steady"`` (the steady state of the setpoint plus a perturbation, OPTIMIZATION.md
+        ``"steady"`` (the steady state of the setpoint plus a perturbation, docs/optimization.md
         "Start and window") or ``"seed"`` (the seed's start, no initial twist).
     perturbation : float
         Bit-speed perturbation of the steady start, a fraction of Omega (``steady_perturbation``
@@ -250,7 +250,7 @@ class SimulationSettings:
 
 @dataclass(frozen=True)
 class ScenarioRule:
-    """How the expectation over W_0 is computed (OPTIMIZATION.md "Expectation over W_0").
+    """How the expectation over W_0 is computed (docs/optimization.md "Expectation over W_0").
 
     Attributes
     ----------
@@ -271,7 +271,7 @@ class ScenarioRule:
 
 @dataclass(frozen=True)
 class Objective:
-    """The objective max E[ROP] - risk_weight Std[ROP] (OPTIMIZATION.md "Objective").
+    """The objective max E[ROP] - risk_weight Std[ROP] (docs/optimization.md "Objective").
 
     Attributes
     ----------
@@ -284,7 +284,7 @@ class Objective:
 
 @dataclass(frozen=True)
 class Limit:
-    """One limit of the optimisation (OPTIMIZATION.md "Limits").
+    """One limit of the optimisation (docs/optimization.md "Limits").
 
     The per-scenario quantity of each limit, bounded by ``max``:
 
@@ -327,7 +327,7 @@ class Limit:
 
 @dataclass(frozen=True)
 class SolverSettings:
-    """Settings of the two solvers (OPTIMIZATION.md "Solvers").
+    """Settings of the two solvers (docs/optimization.md "Solvers").
 
     Attributes
     ----------
@@ -353,7 +353,7 @@ class SolverSettings:
 
 @dataclass(frozen=True)
 class Verification:
-    """Verification of an optimum (OPTIMIZATION.md "Verification of an optimum").
+    """Verification of an optimum (docs/optimization.md "Verification of an optimum").
 
     Attributes
     ----------
@@ -363,7 +363,7 @@ class Verification:
     slice : tuple of 2 int
         Points of the finer 2-D slice (bit force, rotary speed) at the optimal flow, each >= 2.
     out_of_sample : int
-        Fresh Monte Carlo draws of the out-of-sample comparison (>= 1; OPTIMIZATION.md asks for
+        Fresh Monte Carlo draws of the out-of-sample comparison (>= 1; docs/optimization.md asks for
         >= 200, as the shipped study uses).
     out_of_sample_seed : int
         Seed of those draws (>= 0), different from the scenarios' seed.
@@ -472,7 +472,7 @@ class Study:
         return self.uncertainty.delta * (self.case.hook_load.maximum - bit_force)
 
     def hook_load_law(self, bit_force: float | None = None) -> HookLoadBeta:
-        """The Beta law of W_0 at a bit force (MODEL.md section 8).
+        """The Beta law of W_0 at a bit force (docs/model.md section 8).
 
         Parameters
         ----------
@@ -528,8 +528,9 @@ class Study:
         Returns
         -------
         dict
-            ``name``, ``description``, ``source``, ``case`` (:func:`drillopt.io.casefile.case_to_dict`),
-            ``decisions`` (name -> lower, upper, start, unit, given_as, in the order of
+            ``name``, ``description``, ``source``, ``case``
+            (:func:`drillopt.io.casefile.case_to_dict`), ``decisions`` (name -> lower, upper,
+            start, unit, given_as, in the order of
             :data:`DECISIONS`), ``uncertainty``, ``simulation``, ``scenarios``, ``objective``,
             ``limits`` (name -> fields), ``solver`` and ``verification``.
         """
@@ -652,7 +653,7 @@ def _limit_spec(name: str) -> dict[str, _Field]:
     forms = ("cvar", "chance") if name == "buckling" else _FORMS
     note = ""
     if name == "buckling":
-        note = " (OPTIMIZATION.md: buckling as a CVaR or chance constraint)"
+        note = " (docs/optimization.md: buckling as a CVaR or chance constraint)"
     spec["form"] = _Field("choice", example=repr(form), choices=forms, default=form, note=note)
     if name == "hole_cleaning":
         spec["max"] = _Field(
@@ -1051,7 +1052,7 @@ def _force_decision(ck: _Checker, dec: Mapping[str, Any], case: Case | None) -> 
                     _show(table[name]),
                     f"a bit force < w_2 - w_1 = {_kn(w2 - w1)} so that the mean hook load "
                     f"w_0 = w_2 - f_c stays inside ]w_1, w_2[ = ]{_kn(w1)}, {_kn(w2)}[ of the "
-                    "case (MODEL.md section 8)",
+                    "case (docs/model.md section 8)",
                 )
                 ok = False
             elif has_hl and not w1 < v < w2:
@@ -1059,7 +1060,7 @@ def _force_decision(ck: _Checker, dec: Mapping[str, Any], case: Case | None) -> 
                     f"{path}.{name}",
                     _show(table[name]),
                     f"a hook load inside ]w_1, w_2[ = ]{_kn(w1)}, {_kn(w2)}[ of the case "
-                    "(MODEL.md section 8)",
+                    "(docs/model.md section 8)",
                 )
                 ok = False
     ok = _check_order(ck, values, table, path, _kn) and ok
@@ -1166,7 +1167,7 @@ def _uncertainty(ck: _Checker, raw: Any) -> Uncertainty | None:
 def _check_sigma(ck: _Checker, unc: Uncertainty, raw: Mapping[str, Any], bf: Decision, case: Case):
     """sigma (or delta w_0) admissible for the Beta law over the whole bit-force range.
 
-    max_sigma is log-concave in w_0 (the minimum of two log-concave functions, MODEL.md section
+    max_sigma is log-concave in w_0 (the minimum of two log-concave functions, docs/model.md section
     8), so over an interval its minimum is at an end: for a constant sigma the two ends of the
     bit-force range suffice. For delta the bound on delta is max_sigma(w_0) / w_0, checked at
     the ends and on 65 points between them.
@@ -1185,8 +1186,8 @@ def _check_sigma(ck: _Checker, unc: Uncertainty, raw: Mapping[str, Any], bf: Dec
                 "uncertainty.sigma",
                 _show(raw["sigma"]),
                 f"a standard deviation < {_kn(smax)} ({_fmt(smax)} N), the largest admissible "
-                f"sigma of the Beta law of the hook load (alpha, beta > 2, MODEL.md section 8) "
-                f"over the bit-force range {rng}, reached at f_c = {_kn(f)} "
+                f"sigma of the Beta law of the hook load (alpha, beta > 2, docs/model.md "
+                f"section 8) over the bit-force range {rng}, reached at f_c = {_kn(f)} "
                 f"(w_0 = {_kn(w2 - f)})",
             )
         return
@@ -1200,7 +1201,7 @@ def _check_sigma(ck: _Checker, unc: Uncertainty, raw: Mapping[str, Any], bf: Dec
             _show(raw["delta"]),
             f"a dispersion < {_fmt(dmax)} (sigma = delta w_0 < {_kn(limits[k])} at f_c = "
             f"{_kn(f)}, w_0 = {_kn(w2 - f)}), the largest admissible for the Beta law of the hook "
-            f"load (alpha, beta > 2, MODEL.md section 8) over the bit-force range {rng}",
+            f"load (alpha, beta > 2, docs/model.md section 8) over the bit-force range {rng}",
         )
 
 
@@ -1236,7 +1237,7 @@ def _check_critical(
     reason = (
         f"the smallest critical bit force f_c,cr(U_i) of the model over the flow bounds "
         f"(at U_i = {_ms(speeds[k])}); above it the string is buckled and its reduced model is "
-        "not valid (MODEL.md section 5)"
+        "not valid (docs/model.md section 5)"
     )
     if bf.given_as == "hook_load":
         w2 = case.hook_load.maximum

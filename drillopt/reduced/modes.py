@@ -1,19 +1,19 @@
-"""Normal modes, their classification by type, and the reduced model (MODEL.md section 7).
+"""Normal modes, their classification by type, and the reduced model (docs/model.md section 7).
 
 Modes solve (K + K_stab + K_f + K_g(u_S)) phi = omega^2 (M + M_f) phi with the boundary
-conditions of MODEL.md section 6 for the eigenproblem: v = w = 0 at the top and the bit, axial and
-torsion free at both ends (so one axial and one torsional rigid-body mode exist; the top rotation is
-imposed later through a Lagrange multiplier). Each mode is classified by the share of its kinetic
-energy phi^T (M + M_f) phi in axial, torsional and lateral DOFs; the basis keeps the rigid-body
-modes and the first n of each type (seed: 10 + 10 + 10 + 2), because lateral modes are dense at
-low frequency and the modes cannot be taken in the order they appear.
+conditions of docs/model.md section 6 for the eigenproblem: v = w = 0 at the top and the bit, axial
+and torsion free at both ends (so one axial and one torsional rigid-body mode exist; the top
+rotation is imposed later through a Lagrange multiplier). Each mode is classified by the share of
+its kinetic energy phi^T (M + M_f) phi in axial, torsional and lateral DOFs; the basis keeps the
+rigid-body modes and the first n of each type (seed: 10 + 10 + 10 + 2), because lateral modes are
+dense at low frequency and the modes cannot be taken in the order they appear.
 
 The linear model decouples into independent blocks (axial; torsional; lateral x-y; lateral x-z).
 The solver finds them as connected components of the sparsity graph and solves each block on its
 own: cheaper, and degenerate lateral pairs come out as pure-plane modes. A model that couples the
 DOFs (one block) is solved the same way.
 
-Setpoints change the matrices (MODEL.md section 7): with N_eff = -f_c + n_0(x) - U^2 n_1(x),
+Setpoints change the matrices (docs/model.md section 7): with N_eff = -f_c + n_0(x) - U^2 n_1(x),
 K_f proportional to U^2 and C_f = C_f(0) + U C_f'(0),
 
     K_r(f_c, U) = K_r0 + U^2 K_r2 - f_c K_rg,  C_r = alpha_R M_r + beta_R K_r + C_fr(U) + C_rigid,
@@ -183,7 +183,7 @@ def _mode_type(freq_hz: float, direction: str) -> str:
     """Type of a mode from its signed frequency and dominant direction.
 
     "unstable" for omega^2 < 0 beyond round-off (lateral modes have no rigid-body motion under
-    the boundary conditions of MODEL.md section 6), "rigid" near zero, else the direction.
+    the boundary conditions of docs/model.md section 6), "rigid" near zero, else the direction.
     """
     if freq_hz <= -RIGID_FREQUENCY_HZ or (freq_hz < 0 and direction == "lateral"):
         return "unstable"
@@ -280,7 +280,7 @@ class ReducedModel:
         )
 
     def damping(self, bit_force, inlet_velocity):
-        """C_r = alpha_R M_r + beta_R K_r + phi^T C_f phi + C_rigid (MODEL.md section 7)."""
+        """C_r = alpha_R M_r + beta_R K_r + phi^T C_f phi + C_rigid (docs/model.md section 7)."""
         return (
             self.rayleigh_mass * self.mass
             + self.rayleigh_stiffness * self.stiffness(bit_force, inlet_velocity)
@@ -388,7 +388,7 @@ def basis_frequency_error(
 
     At the setpoint (bit_force, inlet_velocity) the reduced pencil (K_r, M_r) is solved and its
     elastic frequencies compared with those of the same modes (same type and rank) of a new
-    full solve (MODEL.md section 7). Rigid modes are left out. Returns |f_r - f| / f per mode.
+    full solve (docs/model.md section 7). Rigid modes are left out. Returns |f_r - f| / f per mode.
     """
     lam = sla.eigh(reduced.stiffness(bit_force, inlet_velocity), reduced.mass, eigvals_only=True)
     f_red = np.sqrt(np.maximum(lam, 0)) / (2 * np.pi)

@@ -1,9 +1,9 @@
-"""Prestressed configuration, weight, hook load and the buckling limit (MODEL.md section 5).
+"""Prestressed configuration, weight, hook load and the buckling limit (docs/model.md section 5).
 
 Axial force convention: positive in tension. x points down from the top (x = 0) to the bit.
 
-Effective tension (MODEL.md section 5): N_eff = N_true + A_o p_o - A_i p_i. Axial equilibrium of
-the steel with gravity rho A g, the fluid force f_f and the pressure forces on the shoulders and
+Effective tension (docs/model.md section 5): N_eff = N_true + A_o p_o - A_i p_i. Axial equilibrium
+of the steel with gravity rho A g, the fluid force f_f and the pressure forces on the shoulders and
 ends gives, per section,
 
     dN_eff/dx = -[(rho - rho_f) A g - 1/2 C_f rho_f D_o U_o^2 - F_fo],  N_eff(L) = -f_c,
@@ -40,7 +40,7 @@ def _section_arrays(fe: FEModel, attr: str) -> np.ndarray:
 
 
 def effective_axial_force(fe: FEModel, bit_force: float, fluid: FluidState) -> np.ndarray:
-    """N_eff at the nodes (N), MODEL.md section 5.
+    """N_eff at the nodes (N), docs/model.md section 5.
 
     Parameters
     ----------
@@ -78,7 +78,7 @@ def true_axial_force(fe: FEModel, bit_force: float, fluid: FluidState) -> np.nda
 
 
 def hook_load(fe: FEModel, bit_force: float, fluid: FluidState) -> float:
-    """Hook load N_true(0) (N) for the bit force ``bit_force`` (MODEL.md section 5)."""
+    """Hook load N_true(0) (N) for the bit force ``bit_force`` (docs/model.md section 5)."""
     return float(true_axial_force(fe, bit_force, fluid)[0, 0])
 
 
@@ -121,7 +121,7 @@ def axial_static_load(fe: FEModel, bit_force: float, fluid: FluidState) -> np.nd
 
 
 def static_solution(fe: FEModel, bit_force: float, fluid: FluidState) -> tuple[np.ndarray, float]:
-    """u_S: axial static displacement with the top held (MODEL.md section 5).
+    """u_S: axial static displacement with the top held (docs/model.md section 5).
 
     Returns
     -------
@@ -239,7 +239,8 @@ class Prestress:
 def prestress(
     fe: FEModel, bit_force: float | None = None, inlet_velocity: float | None = None
 ) -> Prestress:
-    """Solve the prestressed state (MODEL.md section 5) at a setpoint (defaults: the case's)."""
+    """Solve the prestressed state (docs/model.md section 5) at a setpoint (defaults: the
+    case's)."""
     f_c = fe.case.operating_point.bit_force if bit_force is None else float(bit_force)
     fluid = fe.fluid(inlet_velocity)
     u_s, _ = static_solution(fe, f_c, fluid)

@@ -7,7 +7,7 @@ The array may be a NumPy array or any object with ``.shape`` and NumPy-style sli
 reads ``arr[:, a:b]`` for consecutive blocks of ``block`` time samples and never the whole
 array, so the memory used is of the order of N x ``block`` values per quantity.
 
-Definitions (seed paper, Ritto, Soize and Sampaio 2009, as restated in MODEL.md section 9):
+Definitions (seed paper, Ritto, Soize and Sampaio 2009, as restated in docs/model.md section 9):
 
 * 95 % envelope by the method of quantiles: the 2.5 % and 97.5 % quantiles over the realisations,
   per instant (any levels in [0, 1] can be asked for; ``numpy.quantile``'s default, linear,

@@ -1,4 +1,4 @@
-"""Maximum-entropy model of the random weight-on-hook (MODEL.md section 8, seed eqs. 24-37).
+"""Maximum-entropy model of the random weight-on-hook (docs/model.md section 8, seed eqs. 24-37).
 
 The hook load is the random variable
 
@@ -6,8 +6,8 @@ The hook load is the random variable
 
 with support ]w_1, w_2[ given by the case (:class:`drillopt.io.case.HookLoadSupport`). With the
 available information (support ]0, 1[, mean, E{ln X} and E{ln(1 - X)} finite) the
-maximum-entropy density of X is Beta(alpha, beta) (MODEL.md section 8, seed eqs. 24-37). With the
-normalised mean and the dispersions
+maximum-entropy density of X is Beta(alpha, beta) (docs/model.md section 8, seed eqs. 24-37). With
+the normalised mean and the dispersions
 
     x = (w_0 - w_1) / (w_2 - w_1),    delta = sigma / w_0,    delta_X = delta w_0 / (w_0 - w_1),
 
@@ -19,7 +19,7 @@ and the seed requires alpha > 2 and beta > 2 (so the density and its derivative 
 ends of the support). The mean hook load is w_0 = w_2 - f_c with f_c the static bit force; the
 dynamics see only the deviation W_0 - w_0 (:meth:`HookLoadBeta.deviation`).
 
-Largest admissible dispersion (MODEL.md section 8, derived from seed eqs. 24-37). alpha > 2 and
+Largest admissible dispersion (docs/model.md section 8, derived from seed eqs. 24-37). alpha > 2 and
 beta > 2 read
 
     delta_X^2 < (1 - x) / (2 + x)            (alpha > 2),
@@ -70,7 +70,7 @@ __all__ = [
 #: Value of the ``kind`` entry of :meth:`HookLoadBeta.to_dict`.
 DICT_KIND = "hook_load_beta"
 
-_REF = "MODEL.md section 8"
+_REF = "docs/model.md section 8"
 
 
 def _real(name: str, value: Any, unit: str = " N") -> float:
@@ -84,7 +84,7 @@ def _real(name: str, value: Any, unit: str = " N") -> float:
 
 
 def _check_support(w1: float, w2: float, w0: float) -> None:
-    """w_1 < w_2 and w_1 < w_0 < w_2 (MODEL.md section 8), with field-named errors."""
+    """w_1 < w_2 and w_1 < w_0 < w_2 (docs/model.md section 8), with field-named errors."""
     if not w1 < w2:
         raise ValueError(f"w2: got {w2:.9g} N, expected > w1 = {w1:.9g} N ({_REF})")
     if not w1 < w0 < w2:
@@ -95,7 +95,7 @@ def _check_support(w1: float, w2: float, w0: float) -> None:
 
 
 def _max_sigma(w1: float, w2: float, w0: float) -> float:
-    # MODEL.md section 8 (seed eqs. 24-37): alpha > 2 <=> sigma^2 < L^2 x^2 (1 - x) / (2 + x),
+    # docs/model.md section 8 (seed eqs. 24-37): alpha > 2 <=> sigma^2 < L^2 x^2 (1 - x) / (2 + x),
     # beta > 2 <=> sigma^2 < L^2 x (1 - x)^2 / (3 - x), L = w2 - w1. 1 - x is formed as
     # (w2 - w0) / L to avoid the cancellation of 1 - x when x is close to 1.
     span = w2 - w1
@@ -107,7 +107,7 @@ def _max_sigma(w1: float, w2: float, w0: float) -> float:
 def max_sigma(w1: float, w2: float, w0: float) -> float:
     """Supremum of the admissible standard deviation sigma of W_0 (N).
 
-    From alpha > 2 and beta > 2 (MODEL.md section 8, seed eqs. 24-37), with
+    From alpha > 2 and beta > 2 (docs/model.md section 8, seed eqs. 24-37), with
     x = (w0 - w1) / (w2 - w1):
 
         sigma_max = (w2 - w1) sqrt(min(x^2 (1 - x) / (2 + x), x (1 - x)^2 / (3 - x))).
@@ -140,7 +140,7 @@ def max_sigma(w1: float, w2: float, w0: float) -> float:
 def beta_parameters(w1: float, w2: float, w0: float, sigma: float) -> tuple[float, float]:
     """Beta parameters (alpha, beta) of the hook load, without the alpha, beta > 2 check.
 
-    MODEL.md section 8 (seed eqs. 24-37): x = (w0 - w1) / (w2 - w1),
+    docs/model.md section 8 (seed eqs. 24-37): x = (w0 - w1) / (w2 - w1),
     delta_X = sigma / (w0 - w1) (= delta w0 / (w0 - w1) with delta = sigma / w0),
 
         alpha = (1 - x) / delta_X^2 - x,    beta = alpha (1/x - 1).
@@ -172,7 +172,7 @@ def beta_parameters(w1: float, w2: float, w0: float, sigma: float) -> tuple[floa
 
 
 def _alpha_beta(w1: float, w2: float, w0: float, sigma: float) -> tuple[float, float]:
-    # MODEL.md section 8, seed eqs. 24-37; 1 - x is formed as (w2 - w0) / (w2 - w1), and
+    # docs/model.md section 8, seed eqs. 24-37; 1 - x is formed as (w2 - w0) / (w2 - w1), and
     # 1/x - 1 = (1 - x) / x = (w2 - w0) / (w0 - w1).
     span = w2 - w1
     x = (w0 - w1) / span
@@ -220,7 +220,8 @@ def _as_output(a: np.ndarray) -> float | np.ndarray:
 
 @dataclass(frozen=True)
 class HookLoadBeta:
-    """Maximum-entropy (Beta) law of the weight-on-hook W_0 (MODEL.md section 8, seed eqs. 24-37).
+    """Maximum-entropy (Beta) law of the weight-on-hook W_0 (docs/model.md section 8, seed eqs.
+    24-37).
 
     W_0 = w1 (1 - X) + w2 X with X ~ Beta(alpha, beta); E{W_0} = w0, std W_0 = sigma.
 
@@ -273,7 +274,7 @@ class HookLoadBeta:
 
     @classmethod
     def from_delta(cls, w1: float, w2: float, w0: float, delta: float) -> HookLoadBeta:
-        """The law with dispersion ``delta`` = sigma / w0 (MODEL.md section 8).
+        """The law with dispersion ``delta`` = sigma / w0 (docs/model.md section 8).
 
         Parameters
         ----------
@@ -308,7 +309,8 @@ class HookLoadBeta:
         delta: float | None = None,
         bit_force: float | None = None,
     ) -> HookLoadBeta:
-        """The law of a case: w1, w2 from ``case.hook_load``, w0 = w2 - f_c (MODEL.md section 8).
+        """The law of a case: w1, w2 from ``case.hook_load``, w0 = w2 - f_c (docs/model.md section
+        8).
 
         Parameters
         ----------
@@ -341,7 +343,7 @@ class HookLoadBeta:
                 f"bit_force: got {f_c:.9g} N, expected 0 < f_c < w2 - w1 = {w2 - w1:.9g} N so "
                 f"that w0 = w2 - f_c lies in ]w1, w2[ = ]{w1:.9g}, {w2:.9g}[ N ({_REF})"
             )
-        w0 = w2 - f_c  # MODEL.md section 8: mean hook load
+        w0 = w2 - f_c  # docs/model.md section 8: mean hook load
         if delta is not None:
             return cls.from_delta(w1, w2, w0, delta)
         return cls(w1=w1, w2=w2, w0=w0, sigma=sigma)
@@ -350,27 +352,27 @@ class HookLoadBeta:
 
     @property
     def x(self) -> float:
-        """Normalised mean x = (w0 - w1) / (w2 - w1) = E{X} (MODEL.md section 8)."""
+        """Normalised mean x = (w0 - w1) / (w2 - w1) = E{X} (docs/model.md section 8)."""
         return (self.w0 - self.w1) / (self.w2 - self.w1)
 
     @property
     def delta(self) -> float:
-        """Dispersion delta = sigma / w0 of W_0 (MODEL.md section 8)."""
+        """Dispersion delta = sigma / w0 of W_0 (docs/model.md section 8)."""
         return self.sigma / self.w0
 
     @property
     def delta_x(self) -> float:
-        """delta_X = delta w0 / (w0 - w1) = sigma / (w0 - w1); MODEL.md section 8."""
+        """delta_X = delta w0 / (w0 - w1) = sigma / (w0 - w1); docs/model.md section 8."""
         return self.sigma / (self.w0 - self.w1)
 
     @property
     def alpha(self) -> float:
-        """alpha = (1 - x) / delta_X^2 - x (MODEL.md section 8, seed eqs. 24-37); > 2."""
+        """alpha = (1 - x) / delta_X^2 - x (docs/model.md section 8, seed eqs. 24-37); > 2."""
         return _alpha_beta(self.w1, self.w2, self.w0, self.sigma)[0]
 
     @property
     def beta(self) -> float:
-        """beta = alpha (1/x - 1) (MODEL.md section 8, seed eqs. 24-37); > 2."""
+        """beta = alpha (1/x - 1) (docs/model.md section 8, seed eqs. 24-37); > 2."""
         return _alpha_beta(self.w1, self.w2, self.w0, self.sigma)[1]
 
     @property
@@ -399,7 +401,7 @@ class HookLoadBeta:
     # ------------------------------------------------------------------ law
 
     def pdf(self, w: float | np.ndarray) -> float | np.ndarray:
-        """Density of W_0 at ``w`` (1/N); 0 outside ]w1, w2[ (MODEL.md section 8).
+        """Density of W_0 at ``w`` (1/N); 0 outside ]w1, w2[ (docs/model.md section 8).
 
         p(w) = x'^(alpha-1) (1 - x')^(beta-1) / (B(alpha, beta) (w2 - w1)), x' = (w - w1)/(w2 - w1).
         With alpha, beta > 2 the density and its derivative vanish at w1 and w2.
@@ -433,7 +435,7 @@ class HookLoadBeta:
     ppf = quantile
 
     def deviation(self, w: float | np.ndarray) -> float | np.ndarray:
-        """W_0 - w0, the part of the hook load the dynamics see (N; MODEL.md section 8).
+        """W_0 - w0, the part of the hook load the dynamics see (N; docs/model.md section 8).
 
         Sign convention: a positive deviation is a hook load above its mean, which lifts the
         string: the weight on bit is w2 - W_0 = f_c - (W_0 - w0), less than f_c.
@@ -445,7 +447,8 @@ class HookLoadBeta:
     def sample(
         self, rng: np.random.Generator, size: int | tuple[int, ...] | None = None
     ) -> float | np.ndarray:
-        """Draws of W_0: ``w1 + (w2 - w1) rng.beta(alpha, beta, size)`` (N; MODEL.md section 8).
+        """Draws of W_0: ``w1 + (w2 - w1) rng.beta(alpha, beta, size)`` (N; docs/model.md section
+        8).
 
         Parameters
         ----------
@@ -468,7 +471,7 @@ class HookLoadBeta:
             )
         a, b = _alpha_beta(self.w1, self.w2, self.w0, self.sigma)
         x = rng.beta(a, b, size=size)
-        # W_0 = w1 (1 - X) + w2 X, MODEL.md section 8 (seed eqs. 24-37)
+        # W_0 = w1 (1 - X) + w2 X, docs/model.md section 8 (seed eqs. 24-37)
         return _as_output(np.asarray(self.w1 + (self.w2 - self.w1) * x))
 
     def sample_realisations(self, seed: int, indices: Iterable[int] | int) -> np.ndarray:
@@ -500,7 +503,7 @@ class HookLoadBeta:
     # ------------------------------------------------------------------ quadrature
 
     def gauss_nodes(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """n-point Gauss rule (Gauss-Jacobi) of the law of W_0 (MODEL.md section 8).
+        """n-point Gauss rule (Gauss-Jacobi) of the law of W_0 (docs/model.md section 8).
 
         E{g(W_0)} ~ sum_i weights_i g(w_nodes_i), exact for polynomials of degree <= 2n - 1.
 
@@ -538,7 +541,7 @@ class HookLoadBeta:
         return self.w0 + self.sigma * z, weights
 
     def expectation(self, g: Callable[[np.ndarray], Any], n: int = 10) -> float | np.ndarray:
-        """E{g(W_0)} by the n-point Gauss rule of :meth:`gauss_nodes` (MODEL.md section 8).
+        """E{g(W_0)} by the n-point Gauss rule of :meth:`gauss_nodes` (docs/model.md section 8).
 
         Parameters
         ----------
@@ -601,7 +604,7 @@ def _beta_gauss_standardised(alpha: float, beta: float, n: int) -> tuple[np.ndar
     """Gauss rule of Z = (X - E X) / std X, X ~ Beta(alpha, beta): nodes z and weights.
 
     Golub-Welsch on the closed-form Jacobi matrix of :meth:`HookLoadBeta.gauss_nodes`
-    (MODEL.md section 8, seed eqs. 24-37).
+    (docs/model.md section 8, seed eqs. 24-37).
     """
     c = alpha + beta
     k = np.arange(n, dtype=float)

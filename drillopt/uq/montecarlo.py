@@ -1,4 +1,4 @@
-"""Monte Carlo studies of the random weight-on-hook (MODEL.md sections 8-9).
+"""Monte Carlo studies of the random weight-on-hook (docs/model.md sections 8-9).
 
 N realisations of the stochastic reduced equations: realisation k draws its hook load W_0,k from
 the maximum-entropy Beta law (:class:`drillopt.uq.laws.HookLoadBeta`) with its own generator,
@@ -727,7 +727,7 @@ class MonteCarloResult:
         names: tuple[str, ...] = QUANTITIES,
         levels: tuple[float, ...] = (0.025, 0.975),
     ) -> dict[str, Any]:
-        """Plain-data summary: the study, dispersions of ``names`` (MODEL.md section 9) and the
+        """Plain-data summary: the study, dispersions of ``names`` (docs/model.md section 9) and the
         ensemble mean, standard deviation and standard error of every metric."""
         spec = self.spec
         study = MonteCarloStudy.from_spec(spec)

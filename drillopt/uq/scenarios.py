@@ -1,6 +1,6 @@
 """Batches of scenarios: many runs of one setpoint that differ in the hook-load deviation.
 
-A scenario is one realisation of the stochastic reduced equations (MODEL.md section 8): the
+A scenario is one realisation of the stochastic reduced equations (docs/model.md section 8): the
 setpoint (f_c, U_in, Omega) is shared, the hook load W_0 = w_0 + dW differs, and the dynamics see
 only dW (a hook load above its mean lifts the string). :class:`ScenarioRunner` evaluates them in
 batches of ``batch`` scenarios per call of the compiled rollout mapped over the batch (CasADi
