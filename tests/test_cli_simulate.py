@@ -1,16 +1,21 @@
 """The command line: ``drillopt simulate`` (short runs, in-process)."""
 
+import importlib
 import io
 import json
 import math
+import re
 
 import numpy as np
 import pytest
 
-from drillopt.cli import main
-from drillopt.cli.common import RunProgress
+from drillopt.cli import common, main
+from drillopt.cli.common import progress
 from drillopt.dynamics.results import Result
 from drillopt.io.casefile import load_case
+
+#: the module (``drillopt.dynamics`` exports a function of the same name)
+sim = importlib.import_module("drillopt.dynamics.simulator")
 
 SHORT = ["--t-end", "1", "--quiet"]
 VM = [*SHORT, "--no-compile"]
@@ -177,8 +182,6 @@ def test_bad_value_names_option_and_value(capsys, option, value, hint):
 
 
 def test_divergence_saves_the_partial_result(tmp_path, capsys, monkeypatch):
-    import drillopt.dynamics.simulator as sim
-
     monkeypatch.setattr(sim, "DIVERGENCE_LIMIT", 1e-300)  # every state "diverges" at once
     nc = tmp_path / "partial.nc"
     assert main(["simulate", *VM, "--json", "--out", str(nc)]) == 2
@@ -189,15 +192,106 @@ def test_divergence_saves_the_partial_result(tmp_path, capsys, monkeypatch):
     assert res.steps == 0 and "diverged" in res.attrs["error"]
 
 
-def test_progress_lines():
-    stream = io.StringIO()  # not a terminal: whole lines
-    prog = RunProgress(stream, delay=0.0)
-    prog.interval = 0.0
-    for t in np.arange(1, 5):
-        prog(float(t), 4.0)
-    lines = stream.getvalue().splitlines()
-    assert len(lines) == 4
-    assert "4.000 / 4 s" in lines[-1] and "100.0 %" in lines[-1] and "wall" in lines[-1]
+# ------------------------------------------------------------------------------------------------
+# progress on stderr (drillopt.cli.common.progress)
+# ------------------------------------------------------------------------------------------------
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def _records(text: str) -> list[str]:
+    """The states a bar drew: tqdm starts each with a carriage return; the last ends the line."""
+    return [r for r in re.split(r"[\r\n]", text) if r]
+
+
+def _positions(text: str) -> list[str]:
+    return [re.search(r"\| (\S+/\S+) ", r).group(1) for r in _records(text)]
+
+
+def test_progress_redraws_the_line_on_a_terminal_only(monkeypatch):
+    """A terminal gets every state (one line redrawn in place); a log (not a terminal) only
+    those an interval apart: here the first and the last, no flood of updates."""
+    monkeypatch.setattr(common, "TERMINAL_INTERVAL_S", 0.0)
+    monkeypatch.setattr(common, "LOG_INTERVAL_S", 1e9)
+    drawn = {}
+    for name, stream in (("terminal", _Terminal()), ("log", io.StringIO())):
+        with progress(4.0, "s", desc="simulated", decimals=3, delay=0.0, file=stream) as bar:
+            for t in np.arange(1, 5):
+                bar(float(t), 4.0)
+        drawn[name] = stream.getvalue()
+    assert _positions(drawn["terminal"]) == [
+        "0.000/4.000",
+        "1.000/4.000",
+        "2.000/4.000",
+        "3.000/4.000",
+        "4.000/4.000",
+        "4.000/4.000",  # close draws the last state again and ends the line
+    ]
+    assert _positions(drawn["log"]) == ["0.000/4.000", "4.000/4.000"]
+    for text in drawn.values():
+        assert text.endswith("\n") and text.count("\n") == 1
+        assert "100.0%" in _records(text)[-1] and " s [" in _records(text)[-1]
+
+
+def test_progress_silent_when_quiet_or_short():
     quiet = io.StringIO()
-    RunProgress(quiet, delay=60.0)(1.0, 4.0)  # short runs print nothing
-    assert quiet.getvalue() == ""
+    with progress(4.0, "s", desc="simulated", delay=0.0, quiet=True, file=quiet) as bar:
+        bar(4.0, 4.0)
+    short = io.StringIO()
+    with progress(4.0, "s", desc="simulated", delay=60.0, file=short) as bar:
+        bar(4.0, 4.0)  # done before the delay: nothing shown, nothing to end
+    assert quiet.getvalue() == short.getvalue() == ""
+
+
+def test_progress_starts_at_initial_and_ends_an_unfinished_line():
+    stream = io.StringIO()
+    bar = progress(10, "realisations", desc="Monte Carlo", initial=4, delay=0.0, file=stream)
+    bar(8, 10, 1.5)  # run_montecarlo's call: (stored, total, elapsed)
+    bar.close()
+    bar.close()  # a second close draws nothing more
+    assert _positions(stream.getvalue()) == ["4/10", "8/10"]
+    assert "40.0%" in _records(stream.getvalue())[0]
+    assert "80.0%" in _records(stream.getvalue())[-1] and "realisations/s" in stream.getvalue()
+    assert stream.getvalue().endswith("]\n")
+
+
+def test_cli_progress_on_stderr_to_100_percent(monkeypatch, capsys):
+    monkeypatch.setattr(common, "PROGRESS_DELAY_S", 0.0)
+    assert main(["simulate", "--t-end", "1", "--no-compile", "--json"]) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["t_end_s"] == pytest.approx(1.0)  # stdout: the JSON object alone
+    last = _records(cap.err)[-1]
+    assert last.startswith("simulated: 100.0%") and "1.000/1.000 s" in last, cap.err
+    assert cap.err.endswith("\n")
+    assert main(["simulate", "--t-end", "1", "--no-compile", "--json", "--quiet"]) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["t_end_s"] == pytest.approx(1.0)
+    assert cap.err == ""
+
+
+def test_cli_progress_line_ended_before_the_error(capsys, monkeypatch):
+    monkeypatch.setattr(common, "PROGRESS_DELAY_S", 0.0)
+    monkeypatch.setattr(sim, "DIVERGENCE_LIMIT", 1e-300)
+    assert main(["simulate", "--t-end", "1", "--no-compile"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    assert re.search(r"\| 0\.000/1\.000 s \[[^\r\n]*\]\ndrillopt simulate: error: ", cap.err), (
+        cap.err
+    )
+
+
+def test_cli_progress_line_ended_on_ctrl_c(capsys, monkeypatch):
+    def interrupted(self, p=None, progress=None, keep_states=False):
+        progress(0.25, 1.0)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(common, "PROGRESS_DELAY_S", 0.0)
+    monkeypatch.setattr(sim.Simulator, "run", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        main(["simulate", "--t-end", "1", "--no-compile"])
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    assert cap.err.endswith("\n") and "0.250/1.000 s" in _records(cap.err)[-1], cap.err

@@ -19,6 +19,8 @@ are fixed by the study seed and its index, so nothing but the wall times may dif
 from __future__ import annotations
 
 import dataclasses
+import functools
+import importlib
 import json
 import math
 import re
@@ -33,7 +35,7 @@ import pytest
 import xarray as xr
 import zarr
 
-from drillopt.cli import main
+from drillopt.cli import common, main
 from drillopt.dynamics.results import series_metrics
 from drillopt.dynamics.simulator import SimulationError, simulate, simulator
 from drillopt.dynamics.system import DynamicsOptions
@@ -882,6 +884,38 @@ def test_cli_json_and_figures(tmp_path, capsys):
         data = (plots / fig).read_bytes()
         assert data[:8] == PNG, fig
     assert sorted(Path(p).name for p in report["plots"]) == sorted(FIGURES)
+
+
+def test_cli_progress_of_a_resumed_study(tmp_path, capsys, monkeypatch):
+    """The bar goes to stderr (stdout holds the JSON object alone), a resumed study's bar starts
+    at the realisations already stored, and it reaches 100 %."""
+    mc = importlib.import_module("drillopt.uq.montecarlo")
+    full_run = mc.run_montecarlo
+    monkeypatch.setattr(common, "PROGRESS_DELAY_S", 0.0)
+    args = [*(a for a in CLI_ARGS if a != "--quiet"), "--store", str(tmp_path / "resumed.zarr")]
+    # the first call stops after one batch of 4, as a study interrupted there would
+    monkeypatch.setattr(mc, "run_montecarlo", functools.partial(full_run, max_batches=1))
+    assert main(args) == 0
+    first = capsys.readouterr()
+    assert json.loads(first.out)["completed"] == 4
+    monkeypatch.setattr(mc, "run_montecarlo", full_run)
+    assert main([*args, "--resume"]) == 0
+    resumed = capsys.readouterr()
+    assert json.loads(resumed.out)["completed"] == 6
+
+    def bars(err: str) -> list[str]:
+        return [r for r in re.split(r"[\r\n]", err) if r.startswith("Monte Carlo:")]
+
+    assert [re.search(r"\| (\d+/6) realisations", b).group(1) for b in bars(first.err)] == [
+        "0/6",
+        "4/6",
+    ]
+    again = bars(resumed.err)
+    assert "| 4/6 realisations" in again[0] and "66.7%" in again[0]
+    assert again[-1].startswith("Monte Carlo: 100.0%") and "| 6/6 realisations" in again[-1]
+    assert first.err.endswith("\n") and resumed.err.endswith("\n")
+    quiet = main([*CLI_ARGS, "--store", str(tmp_path / "resumed.zarr"), "--resume"])
+    assert quiet == 0 and capsys.readouterr().err == ""
 
 
 def _cli_error(capsys, argv) -> str:

@@ -6,7 +6,9 @@ import argparse
 import json
 import math
 import sys
-import time
+from typing import TextIO
+
+from tqdm import tqdm
 
 from drillopt.io.case import Case
 
@@ -74,84 +76,112 @@ def parse_inlet_velocity(text: str, case: Case) -> float:
     return value
 
 
-class RunProgress:
-    """Simulated time, share and wall rate on stderr: one updated line on a terminal, a line
-    every few seconds otherwise; silent for runs shorter than ``delay`` seconds of wall time."""
+#: Least wall time (s) between two redraws of a progress bar on a terminal, where each redraw
+#: overwrites the line, and elsewhere (a log file, a pipe), where every redraw is kept.
+TERMINAL_INTERVAL_S = 0.1
+LOG_INTERVAL_S = 5.0
+#: Wall time (s) before a progress bar first shows: what ends sooner (a short run, a study that
+#: fails on its input or has nothing left to compute) prints no bar.
+PROGRESS_DELAY_S = 0.5
 
-    def __init__(self, stream, delay: float = 0.5) -> None:
-        self.stream = stream
-        self.tty = bool(getattr(stream, "isatty", lambda: False)())
-        self.start = time.perf_counter()
-        self.delay = delay
-        self.interval = 0.2 if self.tty else 5.0
-        self.last = None
-        self.shown = False
 
-    def __call__(self, t: float, t_end: float) -> None:
-        now = time.perf_counter()
-        wall = now - self.start
-        done = t >= t_end * (1 - 1e-12)
-        if wall < self.delay and not (done and self.shown):
-            return
-        if self.last is not None and now - self.last < self.interval and not done:
-            return
-        self.last = now
-        rate = t / wall if wall > 0 else float("inf")
-        line = (
-            f"simulated {t:8.3f} / {t_end:g} s ({100 * t / t_end:5.1f} %), "
-            f"{rate:8.2f} simulated s per wall s, {wall:6.1f} s wall"
-        )
-        if self.tty:
-            self.stream.write("\r" + line + ("\n" if done else ""))
-        else:
-            self.stream.write(line + "\n")
-        self.stream.flush()
-        self.shown = True
+class Progress:
+    """A tqdm progress bar on stderr, called as the library's progress callbacks are.
+
+    The simulator calls ``progress(t, t_end)`` and :func:`drillopt.uq.montecarlo.run_montecarlo`
+    calls ``progress(done, total, elapsed)``: both give the position reached (not an increment)
+    and the total, which is what :meth:`__call__` takes (further arguments are ignored, tqdm keeps
+    its own clock). Build it with :func:`progress`.
+
+    Parameters
+    ----------
+    bar : tqdm.tqdm
+        The bar to drive.
+    """
+
+    def __init__(self, bar: tqdm) -> None:
+        self.bar = bar
+
+    def __call__(self, done: float, total: float, *_: float) -> None:
+        """Move the bar to ``done`` of ``total``."""
+        self.bar.total = total
+        self.bar.n = done
+        self.bar.update(0)  # redraws if the interval has passed since the last redraw
 
     def close(self) -> None:
-        """End an unfinished terminal line (after an error)."""
-        if self.tty and self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
-            self.shown = False
+        """Draw the last state and end the line (idempotent; nothing if nothing was drawn)."""
+        self.bar.close()
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
-class RealisationProgress:
-    """Realisations done, rate and ETA on stderr (one updated line on a terminal)."""
+def progress(
+    total: float,
+    unit: str,
+    *,
+    desc: str,
+    initial: float = 0,
+    decimals: int = 0,
+    delay: float | None = None,
+    quiet: bool = False,
+    file: TextIO | None = None,
+) -> Progress:
+    """A progress bar for a verb: percentage, position, elapsed and remaining time, rate.
 
-    def __init__(self, stream, start_done: int = 0) -> None:
-        self.stream = stream
-        self.tty = bool(getattr(stream, "isatty", lambda: False)())
-        self.start = time.perf_counter()
-        self.start_done = start_done
-        self.last = 0.0
-        self.shown = False
+    On a terminal the line is redrawn in place every :data:`TERMINAL_INTERVAL_S` at most. On
+    anything else (a log file, a pipe) tqdm still separates its redraws by carriage returns, so
+    they are spaced :data:`LOG_INTERVAL_S` apart: a log of a long study shows its progress every
+    few seconds, not a flood of updates. :meth:`Progress.close` draws the last state and ends the
+    line.
 
-    def __call__(self, done: int, total: int, elapsed: float) -> None:
-        now = time.perf_counter()
-        if not self.tty and now - self.last < 5.0 and done < total:
-            return
-        self.last = now
-        wall = now - self.start
-        new = done - self.start_done
-        rate = new / wall if wall > 0 else 0.0
-        eta = (total - done) / rate if rate > 0 else math.inf
-        width = 30
-        fill = int(width * done / total)
-        line = (
-            f"[{'#' * fill}{'.' * (width - fill)}] {done}/{total} realisations, "
-            f"{rate:5.2f} /s, ETA {eta:6.0f} s, {wall:6.0f} s wall"
-        )
-        self.stream.write(("\r" + line) if self.tty else line + "\n")
-        if self.tty and done >= total:
-            self.stream.write("\n")
-        self.stream.flush()
-        self.shown = True
+    Parameters
+    ----------
+    total : float
+        The position at the end (simulated seconds, realisations).
+    unit : str
+        Name of what is counted ("s", "realisations").
+    desc : str
+        Text before the bar.
+    initial : float
+        Position at the start: a resumed study starts at the realisations already stored.
+    decimals : int
+        Decimals of the position and the total.
+    delay : float, optional
+        Wall time (s) before the bar first shows (default :data:`PROGRESS_DELAY_S`).
+    quiet : bool
+        Print nothing (the bar is disabled; calling it costs nothing).
+    file : file object, optional
+        Where to write (default: ``sys.stderr`` at the time of the call; never stdout, which
+        holds the verb's output).
 
-    def close(self) -> None:
-        if self.tty and self.shown:
-            self.stream.write("\n")
-            self.stream.flush()
+    Returns
+    -------
+    Progress
+    """
+    stream = sys.stderr if file is None else file
+    terminal = bool(getattr(stream, "isatty", lambda: False)())
+    fmt = f"{{n:.{decimals}f}}/{{total:.{decimals}f}}"
+    bar = tqdm(
+        total=total,
+        initial=initial,
+        desc=desc,
+        unit=f" {unit}",
+        file=stream,
+        disable=quiet,
+        delay=PROGRESS_DELAY_S if delay is None else delay,
+        mininterval=TERMINAL_INTERVAL_S if terminal else LOG_INTERVAL_S,
+        miniters=0,  # redraw on time alone: the callbacks come once per chunk or batch
+        bar_format=(
+            "{desc}: {percentage:5.1f}%|{bar}| "
+            + fmt
+            + "{unit} [{elapsed}<{remaining}, {rate_noinv_fmt}]"
+        ),
+    )
+    return Progress(bar)
 
 
 def finite_or_none(value):

@@ -8,7 +8,6 @@ import math
 import sys
 
 from drillopt.cli.common import (
-    RealisationProgress,
     add_case_arguments,
     add_model_arguments,
     json_clean,
@@ -17,6 +16,7 @@ from drillopt.cli.common import (
     parse_inlet_velocity,
     parse_rotary_speed,
     parse_seconds,
+    progress,
 )
 
 EPILOG = """\
@@ -197,28 +197,27 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             import zarr
 
             start_done = int((zarr.open_group(args.store, mode="r")["status"][:] >= 0).sum())
-    bar = None if args.quiet else RealisationProgress(sys.stderr, start_done)
+    bar = progress(
+        args.samples, "realisations", desc="Monte Carlo", initial=start_done, quiet=args.quiet
+    )
     try:
-        res = run_montecarlo(
-            study,
-            args.store,
-            executor=executor,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            resume=args.resume,
-            compiler=None if args.no_compile else "auto",
-            progress=bar,
-        )
+        with bar:  # ends the bar's line before an error message, or on Ctrl-C
+            res = run_montecarlo(
+                study,
+                args.store,
+                executor=executor,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                resume=args.resume,
+                compiler=None if args.no_compile else "auto",
+                progress=bar,
+            )
     except StudyInterrupted as err:
-        if bar is not None:
-            bar.close()
         print(f"drillopt montecarlo: {err}", file=sys.stderr)
         return 130
     except FileExistsError as err:
         print(f"drillopt montecarlo: error: {err}", file=sys.stderr)
         return 2
-    if bar is not None:
-        bar.close()
     report = res.summary()
     if args.plot_dir:
         report["plots"] = [str(p) for p in res.plot(args.plot_dir)]

@@ -8,7 +8,6 @@ import math
 import sys
 
 from drillopt.cli.common import (
-    RunProgress,
     add_case_arguments,
     add_model_arguments,
     finite_or_none,
@@ -17,6 +16,7 @@ from drillopt.cli.common import (
     parse_inlet_velocity,
     parse_rotary_speed,
     parse_seconds,
+    progress,
 )
 from drillopt.io.case import Case
 
@@ -182,12 +182,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     sim = simulator(case, options, compiler=None if args.no_compile else "auto")
     sim.stop_on_nonconvergence = not args.allow_unconverged
     p = sim.parameters(bit_force, rotary_speed, inlet_velocity)
-    progress = None if quiet else RunProgress(sys.stderr)
+    bar = progress(t_end, "s", desc="simulated", decimals=3, quiet=quiet)
     try:
-        res = sim.run(p, progress=progress)
+        with bar:  # ends the bar's line before an error message, or on Ctrl-C
+            res = sim.run(p, progress=bar)
     except SimulationError as err:
-        if progress is not None:
-            progress.close()
         msg = f"drillopt simulate: error: {err}"
         if args.out and err.result is not None:
             err.result.attrs["build_time_s"] = sim.build_time_s
