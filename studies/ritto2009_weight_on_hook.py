@@ -116,7 +116,7 @@ def dispersion_table(summaries: dict[float, dict]) -> str:
 
 
 def gauss_table(study: MonteCarloStudy, mc: MonteCarloResult, n_max: int) -> tuple[str, dict]:
-    from drillopt.uq.montecarlo import gauss_expectation
+    from drillopt.uq.quadrature import gauss_expectation
 
     met = mc.metrics()
     ok = mc.ok

@@ -1,0 +1,162 @@
+"""The Zarr store of a Monte Carlo study: its layout, creation, resume check and batch writes.
+
+Store layout (Zarr v3 group, readable with ``xarray.open_zarr``): attrs ``drillopt_study`` (the
+study's plain-data spec) and ``study_key`` (its hash); arrays ``time`` (T), ``hook_load``,
+``hook_load_deviation``, ``status``, ``failure_time`` (N), one (N, T) array per series of
+:data:`drillopt.uq.scenarios.SERIES` plus ``iterations``, one (N,) array per metric of
+:data:`drillopt.uq.scenarios.METRICS` (prefixed ``metric_``), and ``batch_wall_time`` (batches).
+
+Only the process that runs the study writes the store; each batch is written when it arrives
+and marked done last (its ``status`` entries), so a study killed at any moment leaves a store
+whose done batches are complete.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drillopt.uq.scenarios import METRICS, SERIES, STATUS, ScenarioBatch
+from drillopt.uq.study import STORE_VERSION, MonteCarloStudy
+
+#: time samples per chunk of the (N, T) arrays
+TIME_CHUNK = 4096
+
+
+def open_store(path: str | os.PathLike[str] | None, study: MonteCarloStudy, resume: bool):
+    import zarr
+
+    key = study.key()
+    if path is None:
+        group = zarr.open_group(store=zarr.storage.MemoryStore(), mode="w")
+    else:
+        path = Path(path)
+        exists = (path / "zarr.json").exists()
+        if exists and not resume:
+            raise FileExistsError(
+                f"store: got {str(path)!r}, which already holds a study; pass resume=True "
+                "(--resume) to continue it, or choose another path"
+            )
+        if resume and exists:
+            group = zarr.open_group(store=str(path), mode="r+")
+            old_key = group.attrs.get("study_key")
+            if old_key != key:
+                old = dict(group.attrs.get("drillopt_study", {}))
+                normal = normalised_spec(old)
+                # a store written before fields with defaults were added (to the options, say)
+                # holds the same study if its spec, read back with those defaults, is this one
+                if normal is not None and normal == study.spec():
+                    return group
+                diff = differing_fields(old if normal is None else normal, study.spec())
+                raise ValueError(
+                    f"resume: the store {str(path)!r} holds another study (key {old_key}, "
+                    f"expected {key}); differing fields: {', '.join(diff) or 'case details'}"
+                )
+            return group
+        if path.exists() and any(path.iterdir()):
+            raise FileExistsError(
+                f"store: got {str(path)!r}, expected a new or empty directory (it is not a "
+                "drillopt store)"
+            )
+        group = zarr.open_group(store=str(path), mode="w")
+    create_arrays(group, study)
+    group.attrs.update(
+        {
+            "drillopt_study": study.spec(),
+            "study_key": key,
+            # resolved from the options and the case (the spec keeps None = "the case's")
+            "nonlinear_forces": study.nonlinear_forces,
+            "kinematics": study.kinematics,
+        }
+    )
+    return group
+
+
+def normalised_spec(spec: dict[str, Any]) -> dict[str, Any] | None:
+    """``spec`` read back as a study and written again (missing fields get their defaults);
+    None if it is not a readable study of this store version."""
+    if spec.get("store_version") != STORE_VERSION:
+        return None
+    try:
+        return MonteCarloStudy.from_spec(spec).spec()
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def differing_fields(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """Top-level fields of two specs that differ, with the differing keys of a table
+    ("options.nonlinear", "case.model")."""
+    out = []
+    for k in sorted(set(old) | set(new)):
+        a, b = old.get(k), new.get(k)
+        if a == b:
+            continue
+        if isinstance(a, dict) and isinstance(b, dict):
+            sub = sorted(s for s in set(a) | set(b) if a.get(s) != b.get(s))
+            out.extend(f"{k}.{s}" for s in sub)
+        else:
+            out.append(k)
+    return out
+
+
+def create_arrays(group, study: MonteCarloStudy) -> None:
+    o = study.options
+    t = np.arange(0, o.n_steps + 1, study.save_every) * o.dt
+    N, B, T = study.samples, study.batch, t.size
+    tc = min(T, TIME_CHUNK)
+
+    def arr(name, shape, chunks, dtype, fill, dims, units="", compressors="auto"):
+        return group.create_array(
+            name,
+            shape=shape,
+            chunks=chunks,
+            dtype=dtype,
+            fill_value=fill,
+            dimension_names=dims,
+            attributes={"units": units},
+            compressors=compressors,
+        )
+
+    arr("time", (T,), (T,), "f8", np.nan, ("time",), "s")[:] = t
+    arr("realisation", (N,), (B,), "i8", -1, ("realisation",))[:] = np.arange(N)
+    hook = study.hook_loads()
+    arr("hook_load", (N,), (B,), "f8", np.nan, ("realisation",), "N")[:] = hook
+    dev = hook - study.hook_load_model().w0
+    arr("hook_load_deviation", (N,), (B,), "f8", np.nan, ("realisation",), "N")[:] = dev
+    arr("status", (N,), (B,), "i1", STATUS["not run"], ("realisation",))
+    arr("failure_time", (N,), (B,), "f8", np.nan, ("realisation",), "s")
+    for name, unit in SERIES.items():
+        # float series barely compress (to about 64 %) and compressing them costs the writing
+        # process CPU time that the workers need: stored raw
+        arr(name, (N, T), (B, tc), "f8", np.nan, ("realisation", "time"), unit, None)
+    arr("iterations", (N, T), (B, tc), "i2", 0, ("realisation", "time"))
+    for name in METRICS:
+        arr(f"metric_{name}", (N,), (B,), "f8", np.nan, ("realisation",))
+    nb = study.n_batches
+    arr("batch_wall_time", (nb,), (nb,), "f8", np.nan, ("batch",), "s")
+
+
+def write_batch(group, study: MonteCarloStudy, b: int, out: ScenarioBatch) -> None:
+    sl = slice(b * study.batch, b * study.batch + out.size)
+    for name in SERIES:
+        group[name][sl, :] = out.series[name]
+    group["iterations"][sl, :] = out.iterations
+    for name in METRICS:
+        group[f"metric_{name}"][sl] = out.metrics[name]
+    group["failure_time"][sl] = out.failure_time
+    wall = group["batch_wall_time"]
+    wall[b] = out.wall_time_s
+    group["status"][sl] = out.status  # last: marks the batch done
+
+
+__all__ = [
+    "TIME_CHUNK",
+    "create_arrays",
+    "differing_fields",
+    "normalised_spec",
+    "open_store",
+    "write_batch",
+]
