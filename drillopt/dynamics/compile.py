@@ -1,17 +1,23 @@
 """Compile CasADi Functions to C, cached by a hash of the generated code.
 
 :func:`compiled` generates C for a Function with CasADi's code generator, compiles it with the
-machine's C compiler into ``<cache>/<sha256 of code and flags>/<name>.so`` and loads it with
-``casadi.external``. A second call with the same code loads the cached library without compiling.
-When no compiler is found (or ``DRILLOPT_NO_COMPILE=1``), or compiling fails, it returns the
-Function itself, evaluated by CasADi's virtual machine, and says so in ``CompiledFunction.backend``.
+machine's C compiler into ``<cache>/<key>/<name>.so`` and loads it with ``casadi.external``; the
+key is a hash of the generated code, the compiler and its flags, CasADi's version and the
+machine's fingerprint (:func:`machine_fingerprint`). A second call with the same code loads the
+cached library without compiling. When no compiler is found (or ``DRILLOPT_NO_COMPILE=1``), or
+compiling fails, it returns the Function itself, evaluated by CasADi's virtual machine, and says so
+in ``CompiledFunction.backend``.
 
-The cache directory is ``$DRILLOPT_CACHE_DIR`` or ``~/.cache/drillopt/codegen``.
+The cache directory is ``$DRILLOPT_CACHE_DIR`` or ``codegen`` in the user's cache directory
+(``platformdirs.user_cache_dir("drillopt", appauthor=False)``: ``~/.cache/drillopt``, or
+``$XDG_CACHE_HOME/drillopt``, on Linux; ``~/Library/Caches/drillopt`` on macOS;
+``%LOCALAPPDATA%\\drillopt\\Cache`` on Windows). Processes that need the same library at the same
+time (the workers of a Monte Carlo study) take a lock on its cache entry (``filelock``, on every
+platform): one compiles, the others wait for it and load its library.
 """
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import logging
 import os
@@ -24,6 +30,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
+from filelock import FileLock
+from platformdirs import user_cache_dir
 
 log = logging.getLogger(__name__)
 
@@ -62,8 +70,10 @@ class CompiledFunction:
 
 
 def cache_dir() -> Path:
-    """The code-generation cache directory (created if missing)."""
-    d = Path(os.environ.get("DRILLOPT_CACHE_DIR", Path.home() / ".cache" / "drillopt" / "codegen"))
+    """The code-generation cache directory (created if missing): ``$DRILLOPT_CACHE_DIR`` if set,
+    else ``codegen`` in the user's cache directory for drillopt."""
+    default = Path(user_cache_dir("drillopt", appauthor=False)) / "codegen"
+    d = Path(os.environ.get("DRILLOPT_CACHE_DIR", default))
     d.mkdir(parents=True, exist_ok=True)
     return d
 
@@ -135,29 +145,12 @@ def compiled(fun: ca.Function, compiler: str | None = "auto") -> CompiledFunctio
     if lib.exists():
         return CompiledFunction(ca.external(fun.name(), str(lib)), "compiled", 0.0, True, str(lib))
     folder.mkdir(parents=True, exist_ok=True)
-    # one compiler per cache entry: processes that need the same library at the same time (the
-    # workers of a Monte Carlo study) wait for the first one instead of compiling it again
-    with _entry_lock(folder):
+    # one compiler per cache entry: the processes that wait here load the library it wrote
+    with FileLock(folder / ".lock"):
         if lib.exists():
             fn = ca.external(fun.name(), str(lib))
             return CompiledFunction(fn, "compiled", 0.0, True, str(lib))
         return _compile(fun, code, cc, folder, lib, t0)
-
-
-@contextlib.contextmanager
-def _entry_lock(folder: Path):
-    """An exclusive lock on a cache entry (fcntl; no lock where fcntl does not exist)."""
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - not on POSIX
-        yield
-        return
-    with open(folder / ".lock", "w") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def _compile(fun: ca.Function, code: str, cc: str, folder: Path, lib: Path, t0: float):
