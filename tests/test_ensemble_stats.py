@@ -420,5 +420,34 @@ def test_plot_dispersion_and_convergence(ensemble, tmp_path):
     fig = plot_convergence(n, conv, path=path)
     assert _is_png(path)
     np.testing.assert_array_equal(fig.axes[0].get_lines()[0].get_ydata(), conv)
-    assert plot_convergence(n, conv) is not None  # no file asked for
-    assert not (tmp_path / "none.png").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["convergence.png", "dispersion.png"]
+
+
+def test_plots_without_a_path_write_nothing(ensemble, tmp_path, monkeypatch):
+    """No ``path``: the figure is returned, complete, and nothing is saved, anywhere (not in the
+    working directory, not by any other savefig call)."""
+    from matplotlib.figure import Figure
+
+    saved = []
+    real_savefig = Figure.savefig
+
+    def spy(fig, fname, *args, **kwargs):
+        saved.append(fname)
+        return real_savefig(fig, fname, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
+    monkeypatch.chdir(tmp_path)
+    t, y = ensemble
+    t, y = t[:300], y[:, :300]
+    s = ensemble_statistics(y, t, name="rop")
+    n, conv = convergence_curve([y], t)
+    figures = [plot_envelope(s), plot_dispersion([s]), plot_convergence(n, conv)]
+    assert saved == [] and list(tmp_path.iterdir()) == []
+    np.testing.assert_array_equal(figures[0].axes[0].get_lines()[-1].get_ydata(), 3600.0 * s.mean)
+    np.testing.assert_array_equal(figures[1].axes[0].get_lines()[0].get_ydata(), 100 * s.dispersion)
+    np.testing.assert_array_equal(figures[2].axes[0].get_lines()[0].get_ydata(), conv)
+    # what the caller saves is a whole figure
+    for name, fig in zip(("envelope", "dispersion", "convergence"), figures, strict=True):
+        fig.savefig(tmp_path / f"{name}.png")
+        assert _is_png(tmp_path / f"{name}.png")
+    assert len(saved) == 3
