@@ -1,0 +1,113 @@
+"""The public API (``import drillopt as do``): the CLI's verbs, quantities with units.
+
+- a quantity given as text, as a pint quantity or as an SI number gives the same bits;
+- the API and the command line give the same numbers for the same inputs;
+- bad values are refused with the argument's name, the value and what was expected.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+import drillopt as do
+from drillopt.api import as_si, bit_force, hook_load_sigma, inlet_velocity, rotary_speed
+from drillopt.cli import main
+
+pytestmark = pytest.mark.usefixtures("private_codegen_cache")
+
+
+@pytest.fixture(scope="module")
+def case():
+    return do.load_case("ritto2009")
+
+
+def _same(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(
+        a[k] == b[k] or (math.isnan(a[k]) and math.isnan(b[k])) for k in a
+    )
+
+
+def test_quantities_in_any_form_give_the_same_si_value():
+    q = do.ureg.Quantity
+    assert as_si("100 kN", "N", "wob", "100 kN") == 1e5
+    assert as_si(q(100, "kN"), "N", "wob", "100 kN") == 1e5
+    assert as_si(1e5, "N", "wob", "100 kN") == 1e5
+    assert as_si("22.480894309971 klbf", "N", "wob", "100 kN") == pytest.approx(1e5, rel=1e-12)
+    assert rotary_speed(120) == rotary_speed("120 rpm") == rotary_speed(q(120, "rpm"))
+    assert rotary_speed("2 rev/s") == pytest.approx(4 * math.pi, rel=1e-15)
+
+
+def test_flow_as_a_rate_or_a_velocity(case):
+    area = case.sections[0].inner_area
+    assert inlet_velocity("1.5 m/s", case) == 1.5
+    assert inlet_velocity(1.5 * area, case) == pytest.approx(1.5, rel=1e-15)
+    assert inlet_velocity("500 gpm", case) == pytest.approx(500 * 3.785411784e-3 / 60 / area)
+
+
+def test_hook_load_sets_the_bit_force(case):
+    w2 = case.hook_load.maximum
+    assert bit_force(case, hook_load="978 kN") == pytest.approx(w2 - 978e3)
+    assert bit_force(case) is None
+    with pytest.raises(do.UnitError, match="hook_load: got '2000 kN', expected at most"):
+        bit_force(case, hook_load="2000 kN")
+    with pytest.raises(do.UnitError, match="wob and hook_load: got both"):
+        bit_force(case, wob="10 kN", hook_load="900 kN")
+
+
+def test_sigma_as_a_force_or_a_share_of_the_mean():
+    assert hook_load_sigma("5 kN", 978e3) == 5e3
+    assert hook_load_sigma("0.5 %", 1e6) == pytest.approx(5e3)
+    assert hook_load_sigma("delta=0.005", 1e6) == pytest.approx(5e3)
+    assert hook_load_sigma(5e3, 978e3) == 5e3
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"wob": "100 kg"}, "wob: got '100 kg', expected a quantity with units of N"),
+        ({"wob": "-5 kN"}, "wob: got '-5 kN', expected a value >= 0"),
+        ({"rpm": 0}, "rpm: got 0, expected a value > 0"),
+        ({"rpm": "3 m"}, "rpm: got '3 m'"),
+        ({"flow": "3 kg"}, "flow: got '3 kg'"),
+        ({"t_end": "-1 s"}, "t_end: got '-1 s', expected a value > 0"),
+        ({"dt": [1]}, "dt: got [1], expected a quantity"),
+    ],
+)
+def test_bad_values_are_named(case, kwargs, message):
+    with pytest.raises(do.UnitError) as err:
+        do.simulate(case, **kwargs)
+    assert message in str(err.value)
+
+
+def test_units_and_si_give_the_same_run(case):
+    a = do.simulate(case, wob="100 kN", rpm=120, flow="1.5 m/s", t_end="1 s", dt="2 ms")
+    b = do.simulate(case, wob=1e5, rpm="120 rpm", flow=1.5 * case.sections[0].inner_area,
+                    t_end=1.0, dt=0.002)
+    assert isinstance(a, do.Result)
+    assert _same(a.metrics(), b.metrics())
+
+
+def test_api_and_command_line_agree(case, capsys):
+    res = do.simulate("ritto2009", wob="90 kN", rpm=150, t_end="2 s", start="steady")
+    code = main(["simulate", "--wob", "90 kN", "--rpm", "150", "--t-end", "2",
+                 "--start", "steady", "--json", "--quiet"])
+    assert code == 0
+    cli = json.loads(capsys.readouterr().out)
+    m = res.metrics()
+    for key in ("stick_slip_severity", "mean_rop_m_per_s", "max_wob_n", "max_iterations"):
+        assert cli[key] == m[key], key
+    summary = do.modes(case)
+    assert main(["modes", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(summary.to_dict()))
+
+
+def test_montecarlo_seed_gives_the_same_numbers_whatever_the_executor(case):
+    kw = {"samples": 3, "sigma": "5 kN", "seed": 7, "t_end": "0.5 s", "batch": 2}
+    serial = do.montecarlo(case, executor="serial", **kw)
+    procs = do.montecarlo(case, executor="processes", workers=2, **kw)
+    assert serial.seed == procs.seed == 7
+    for name, v in serial.metrics().items():
+        assert v.tolist() == procs.metrics()[name].tolist(), name
