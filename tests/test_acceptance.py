@@ -1,0 +1,69 @@
+"""The command line's behaviour is unchanged: a fresh fingerprint equals the stored one.
+
+``tests/acceptance.py`` fingerprints the ``drillopt`` console script (every key and value of
+its JSON, timings and paths left out); ``tests/data/acceptance_reference.json`` was taken of
+the code before the package was re-laid out by stage. The quick commands run in the suite; the
+optimiser's (about 2 minutes) and the shipped robust study's (about 10 minutes) are marked slow
+(``pytest -m slow``).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import acceptance  # noqa: E402
+
+EXE = shutil.which("drillopt", path=str(Path(sys.executable).parent)) or shutil.which("drillopt")
+REFERENCE = json.loads(acceptance.REFERENCE.read_text())
+QUICK = ["modes", "simulate_seed", "simulate_steady", "simulate_nonlinear", "montecarlo"]
+OPTIMISER = ["optimize_nominal", "optimize_robust_scp", "compare_small"]
+
+pytestmark = pytest.mark.skipif(EXE is None, reason="the drillopt console script is not installed")
+
+
+def _check(names: list[str], full: bool = False) -> None:
+    now = acceptance.capture(EXE, full=full, only=names)
+    assert sorted(now) == sorted(names)
+    diffs = acceptance.differences({k: REFERENCE[k] for k in names}, now)
+    assert not diffs, diffs[:20]
+
+
+def test_the_reference_holds_every_command():
+    assert set(REFERENCE) == {*QUICK, *OPTIMISER, "compare_shipped"}
+    # the fingerprint keeps what matters: metrics, dispersions, setpoints, solver reports
+    assert REFERENCE["simulate_seed"]["json"]["stick_slip_severity"] == pytest.approx(
+        0.94375, abs=1e-5
+    )
+    assert (
+        "rop" in REFERENCE["montecarlo"]["json"]
+        and "report" in REFERENCE["optimize_nominal"]["json"]
+    )
+    assert "verification" in REFERENCE["compare_shipped"]["json"]
+
+
+def test_the_comparison_sees_a_change():
+    a = {"x": {"json": {"k": 1.0, "l": [1, 2]}}}
+    assert acceptance.differences(a, {"x": {"json": {"k": 1.0 + 1e-16, "l": [1, 2]}}}) == []
+    assert acceptance.differences(a, {"x": {"json": {"k": 1.0000000000000002, "l": [1, 2]}}})
+    assert acceptance.differences(a, {"x": {"json": {"k": 1.0, "l": [1, 2], "m": 0}}})
+    assert acceptance.differences(a, {"x": {"json": {"k": 1, "l": [1, 2]}}})  # int vs float
+
+
+def test_quick_commands_unchanged():
+    _check(QUICK)
+
+
+@pytest.mark.slow
+def test_optimiser_commands_unchanged():
+    _check(OPTIMISER)
+
+
+@pytest.mark.slow
+def test_shipped_robust_study_unchanged():
+    _check(["compare_shipped"], full=True)
