@@ -7,12 +7,10 @@ import re
 import numpy as np
 import pytest
 
-from drillopt.uq.ensemble import (
+from drillopt.uq.ensemble import EnsembleStatistics, convergence_curve, ensemble_statistics
+from drillopt.uq.plots import (
     DISPLAY_UNITS,
     LABELS,
-    EnsembleStatistics,
-    convergence_curve,
-    ensemble_statistics,
     plot_convergence,
     plot_dispersion,
     plot_envelope,

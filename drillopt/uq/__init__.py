@@ -3,18 +3,11 @@ load, scenario batches, Monte Carlo studies (study, store, executors, workers, r
 statistics and Gauss quadrature over the law.
 """
 
-from drillopt.uq.ensemble import (
-    DISPLAY_UNITS,
-    EnsembleStatistics,
-    convergence_curve,
-    ensemble_statistics,
-    plot_convergence,
-    plot_dispersion,
-    plot_envelope,
-)
+from drillopt.uq.ensemble import EnsembleStatistics, convergence_curve, ensemble_statistics
 from drillopt.uq.executors import EXECUTORS
 from drillopt.uq.laws import HookLoadBeta, beta_parameters, max_sigma, realisation_rng
 from drillopt.uq.montecarlo import run_montecarlo
+from drillopt.uq.plots import DISPLAY_UNITS, plot_convergence, plot_dispersion, plot_envelope
 from drillopt.uq.quadrature import GaussExpectation, gauss_expectation
 from drillopt.uq.result import QUANTITIES, MonteCarloResult
 from drillopt.uq.scenarios import METRICS, SERIES, STATUS, ScenarioBatch, ScenarioRunner

@@ -177,7 +177,7 @@ class MonteCarloResult:
         ``envelope_<quantity>.png`` (mean and 95 % band, with five sample paths),
         ``dispersion.png``, ``convergence.png``, ``hook_load.png`` (sampled W_0 against the
         Beta density)."""
-        from drillopt.uq.ensemble import plot_convergence, plot_dispersion, plot_envelope
+        from drillopt.uq.plots import plot_convergence, plot_dispersion, plot_envelope
 
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
