@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from typing import TextIO
 
 from tqdm import tqdm
@@ -14,6 +15,8 @@ from drillopt.io.case import Case
 
 
 def load_case_arg(case_arg: str, refine: int) -> Case:
+    """The case of the positional argument (a built-in name or a TOML file), refined ``refine``
+    times (every section's element count multiplied)."""
     from drillopt.io.casefile import load_case
 
     case = load_case(case_arg)
@@ -34,6 +37,7 @@ def parse_seconds(text: str, option: str) -> float:
 
 
 def parse_force(text: str, option: str) -> float:
+    """A force >= 0 with its unit ("100 kN", "22.5 klbf"), in N; ``option`` names it in errors."""
     from drillopt.io.units import UnitError, parse_quantity
 
     value = parse_quantity(text, "N", option, example="100 kN")
@@ -184,13 +188,16 @@ def progress(
     return Progress(bar)
 
 
-def finite_or_none(value):
+def finite_or_none(value: object) -> object:
+    """``value``, or None for a non-finite float (JSON has no NaN or infinity)."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
 
 
-def json_clean(obj):
+def json_clean(obj: object) -> object:
+    """``obj`` with NumPy arrays and scalars as lists and numbers, non-finite floats as None
+    (for ``json.dumps(..., allow_nan=False)``)."""
     if isinstance(obj, dict):
         return {k: json_clean(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -214,7 +221,9 @@ def load_study_arg(path: str):
     return load_study(path, critical_bit_force=crit)
 
 
-def say_to_stderr(quiet: bool):
+def say_to_stderr(quiet: bool) -> Callable[[str], None]:
+    """A function that prints "drillopt: <message>" on stderr, or nothing when ``quiet``."""
+
     def say(msg: str) -> None:
         if not quiet:
             print(f"drillopt: {msg}", file=sys.stderr, flush=True)
@@ -222,7 +231,7 @@ def say_to_stderr(quiet: bool):
     return say
 
 
-def emit(data: dict, args: argparse.Namespace, text) -> None:
+def emit(data: dict, args: argparse.Namespace, text: Callable[[], str]) -> None:
     """Write ``data`` to --out, print it with --json, else print ``text()``."""
     if args.out:
         with open(args.out, "w") as fh:
@@ -251,6 +260,7 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_case_arguments(parser: argparse.ArgumentParser) -> None:
+    """The positional case (default ritto2009) and --refine."""
     parser.add_argument(
         "case",
         nargs="?",

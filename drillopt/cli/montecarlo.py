@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from typing import Any
 
 from drillopt.cli.common import (
     add_case_arguments,
@@ -63,6 +64,7 @@ def parse_sigma(text: str, w0: float) -> float:
 
 
 def text_report(r: dict) -> str:
+    """The summary of a study (``MonteCarloResult.summary``) as text."""
     rpm = 60 / (2 * math.pi)
     lines = [
         f"Monte Carlo: {r['completed']} of {r['samples']} realisations completed "
@@ -114,6 +116,7 @@ def text_report(r: dict) -> str:
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
+    """Run ``drillopt montecarlo``; the exit status (0, 2 on bad input, 130 on Ctrl-C)."""
     from drillopt.dynamics.system import DynamicsOptions
     from drillopt.io.units import UnitError
 
@@ -236,8 +239,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parser(sub) -> None:
-    """Register ``montecarlo`` on the ``drillopt`` sub-parsers."""
+def add_parser(sub: Any) -> None:
+    """Register ``montecarlo`` on the sub-parsers (what ``add_subparsers`` returned)."""
     from drillopt.dynamics.system import DynamicsOptions
 
     d = DynamicsOptions()

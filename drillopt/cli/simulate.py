@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+from typing import TYPE_CHECKING, Any
 
 from drillopt.cli.common import (
     add_case_arguments,
@@ -20,6 +21,9 @@ from drillopt.cli.common import (
 )
 from drillopt.io.case import Case
 
+if TYPE_CHECKING:
+    from drillopt.dynamics.results import Result
+
 EPILOG = """\
 values with units: --wob and --hook-load take a force ('100 kN', '22.5 klbf', '1e5 N'); --rpm a
 plain number in rpm (120) or an angular speed ('2 rev/s', '12.6 rad/s'); --flow a flow rate
@@ -33,7 +37,7 @@ or a diverged run (with --out, the steps computed before the divergence are save
 """
 
 
-def simulate_report(res, case: Case, args: argparse.Namespace) -> dict:
+def simulate_report(res: Result, case: Case, args: argparse.Namespace) -> dict:
     """Metrics, setpoint (SI and driller units), run and timing figures of one run, flat."""
     import numpy as np
 
@@ -85,6 +89,7 @@ def simulate_report(res, case: Case, args: argparse.Namespace) -> dict:
 
 
 def simulate_text(r: dict) -> str:
+    """The report of :func:`simulate_report` as text, in driller units beside SI."""
     from drillopt.io.units import to_unit
 
     def kn(v: float) -> str:
@@ -136,6 +141,7 @@ def simulate_text(r: dict) -> str:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    """Run ``drillopt simulate``; the exit status (0, or 2 on bad input or a diverged run)."""
     from drillopt.dynamics.system import DynamicsOptions
     from drillopt.io.units import UnitError
 
@@ -216,8 +222,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_parser(sub) -> None:
-    """Register ``simulate`` on the ``drillopt`` sub-parsers."""
+def add_parser(sub: Any) -> None:
+    """Register ``simulate`` on the ``drillopt`` sub-parsers (what ``add_subparsers`` returned)."""
     from drillopt.dynamics.system import DynamicsOptions
 
     d = DynamicsOptions()
