@@ -4,7 +4,7 @@ Run: ``python benchmarks/bench_montecarlo.py [--samples 200] [--big 1000] [--bat
 
 Prints, in one run (same machine state, warm code cache):
 
-- the single-run time: :meth:`~drillopt.dynamics.simulator.Simulator.run` of one 20 s seed run,
+- the single-run time: :meth:`~drillopt.dynamics.simulation.Simulator.run` of one 20 s seed run,
   best of 5 (compiled, one BLAS thread as in the workers), and ``samples`` times it, the
   ideal serial cost;
 - for 1 and 2 local worker processes ("processes" executor, streaming to a Zarr store in a
@@ -128,7 +128,7 @@ def main() -> None:
     ap.add_argument("--sigma", type=float, default=5e3)
     args = ap.parse_args()
 
-    from drillopt.dynamics.simulator import simulator
+    from drillopt.dynamics.simulation import simulator
     from drillopt.dynamics.system import DynamicsOptions
     from drillopt.io.casefile import load_case
     from drillopt.uq.montecarlo import MonteCarloStudy

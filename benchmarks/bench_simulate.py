@@ -9,12 +9,12 @@ For the built-in case ``ritto2009`` (56 elements, 32 modes) at the default time 
   system, setup, step and the rollout of one chunk);
 - compile: first (a fresh temporary ``DRILLOPT_CACHE_DIR``) and cached (a second
   :func:`~drillopt.dynamics.compile.compiled` call: code generation, hash and load, no compiler);
-- the run (:meth:`~drillopt.dynamics.simulator.Simulator.run`) compiled (best of N), the compiled
+- the run (:meth:`~drillopt.dynamics.simulation.Simulator.run`) compiled (best of N), the compiled
   rollout kernel alone (its calls, without converting the outputs to NumPy or post-processing),
   the same run on CasADi's virtual machine (``compiler=None``) and the NumPy reference
   (:meth:`~drillopt.dynamics.reference.NumpyReference.run`, scaled from ``--reference-steps`` when
   that is shorter, and then said so);
-- one :func:`~drillopt.dynamics.simulator.simulate` call end to end (model, Functions, loading the
+- one :func:`~drillopt.dynamics.simulation.simulate` call end to end (model, Functions, loading the
   cached libraries and the run);
 - the floating-point rate of the compiled run against this machine's dense matrix-multiply rate
   (numpy float64 1000 x 1000 matmul, BLAS limited to one thread through the environment);
@@ -52,7 +52,7 @@ import numpy as np  # noqa: E402
 from drillopt.dynamics.compile import compiled, find_compiler  # noqa: E402
 from drillopt.dynamics.newmark import build_functions  # noqa: E402
 from drillopt.dynamics.reference import NumpyReference  # noqa: E402
-from drillopt.dynamics.simulator import DEFAULT_CHUNK, simulate, simulator  # noqa: E402
+from drillopt.dynamics.simulation import DEFAULT_CHUNK, simulate, simulator  # noqa: E402
 from drillopt.dynamics.system import DynamicsOptions, reduced_system  # noqa: E402
 from drillopt.io.casefile import load_case  # noqa: E402
 from drillopt.reduced.model import build_model  # noqa: E402

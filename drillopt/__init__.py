@@ -41,12 +41,12 @@ _EXPORTS = {
     "build_model": "drillopt.reduced.model",
     "DynamicsOptions": "drillopt.dynamics.system",
     "Result": "drillopt.dynamics.results",
-    "SimulationError": "drillopt.dynamics.simulator",
+    "SimulationError": "drillopt.dynamics.simulation",
     "MonteCarloStudy": "drillopt.uq.study",
     "MonteCarloResult": "drillopt.uq.result",
     "HookLoadBeta": "drillopt.uq.laws",
     "Study": "drillopt.optim.study",
-    "save_study": "drillopt.optim.study",
+    "save_study": "drillopt.optim.studyfile",
 }
 
 __all__ = [
@@ -78,12 +78,13 @@ __all__ = [
 if TYPE_CHECKING:
     from drillopt.api import compare, load_case, load_study, modes, montecarlo, optimize, simulate
     from drillopt.dynamics.results import Result
-    from drillopt.dynamics.simulator import SimulationError
+    from drillopt.dynamics.simulation import SimulationError
     from drillopt.dynamics.system import DynamicsOptions
     from drillopt.io.case import Case
     from drillopt.io.casefile import CaseError, builtin_cases, save_case
     from drillopt.io.units import UnitError, ureg
-    from drillopt.optim.study import Study, save_study
+    from drillopt.optim.study import Study
+    from drillopt.optim.studyfile import save_study
     from drillopt.reduced.model import build_model
     from drillopt.uq.laws import HookLoadBeta
     from drillopt.uq.result import MonteCarloResult

@@ -280,7 +280,7 @@ def simulate(
     SimulationError
         If the run diverges or a step does not converge (unless ``allow_unconverged``).
     """
-    from drillopt.dynamics.simulator import simulator
+    from drillopt.dynamics.simulation import simulator
 
     c = load_case(case)
     f_c = bit_force(c, wob, hook_load)
@@ -423,7 +423,7 @@ def load_study(study: str | os.PathLike[str] | Study) -> Study:
     The file format is described in ``docs/reference/study-file.md``.
     """
     from drillopt.optim.study import Study
-    from drillopt.optim.study import load_study as load
+    from drillopt.optim.studyfile import load_study as load
 
     return study if isinstance(study, Study) else load(study)
 

@@ -48,7 +48,7 @@ PANELS = (
 
 def _run(case, model, opts):
     """Simulate; a run stopped by non-convergence or divergence returns what it computed."""
-    from drillopt.dynamics.simulator import SimulationError, simulator
+    from drillopt.dynamics.simulation import SimulationError, simulator
 
     t0 = time.perf_counter()
     sim = simulator(case, opts, model=model)

@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from drillopt.dynamics.results import Result
-from drillopt.dynamics.simulator import simulate
+from drillopt.dynamics.simulation import simulate
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model

@@ -15,7 +15,7 @@ from drillopt.dynamics.results import Result
 from drillopt.io.casefile import load_case
 
 #: the module (``drillopt.dynamics`` exports a function of the same name)
-sim = importlib.import_module("drillopt.dynamics.simulator")
+sim = importlib.import_module("drillopt.dynamics.simulation")
 
 SHORT = ["--t-end", "1", "--quiet"]
 VM = [*SHORT, "--no-compile"]

@@ -32,7 +32,7 @@ from drillopt.dynamics.forces import bit_rock, contact
 from drillopt.dynamics.newmark import BETA, CONSTANTS, build_functions
 from drillopt.dynamics.reference import NumpyReference
 from drillopt.dynamics.results import Result, stick_slip_metrics
-from drillopt.dynamics.simulator import SimulationError, simulate, simulator
+from drillopt.dynamics.simulation import SimulationError, simulate, simulator
 from drillopt.dynamics.system import DynamicsOptions, reduced_system
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model

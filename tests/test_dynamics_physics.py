@@ -30,7 +30,7 @@ from scipy.integrate import solve_ivp
 
 from drillopt.dynamics.forces import bit_rock, steady_rop
 from drillopt.dynamics.newmark import CONSTANTS
-from drillopt.dynamics.simulator import simulator
+from drillopt.dynamics.simulation import simulator
 from drillopt.dynamics.system import DynamicsOptions, reduced_system
 from drillopt.fe.mesh import DOF
 from drillopt.io.case import Basis, Borehole, Damping

@@ -56,9 +56,7 @@ def _imports(tree: ast.AST, here: str):
 
 def test_no_module_is_too_long():
     long = {
-        name: n
-        for name, p in MODULES.items()
-        if (n := len(p.read_text().splitlines())) > MAX_LINES
+        name: n for name, p in MODULES.items() if (n := len(p.read_text().splitlines())) > MAX_LINES
     }
     assert not long, f"modules over {MAX_LINES} lines: {long}"
 
@@ -149,6 +147,14 @@ def test_each_stage_re_exports_its_public_names(stage):
     missing = [n for n in names if not hasattr(pkg, n)]
     assert not missing, missing
     assert len(set(names)) == len(names)
+
+
+@pytest.mark.parametrize("stage", STAGES)
+def test_no_re_exported_name_shadows_a_submodule(stage):
+    """``drillopt.dynamics.simulator`` must be the module whatever the package re-exports."""
+    pkg = importlib.import_module(f"drillopt.{stage}")
+    submodules = {n.rsplit(".", 1)[1] for n in MODULES if n.startswith(f"drillopt.{stage}.")}
+    assert not submodules & set(pkg.__all__)
 
 
 def test_top_level_api_names_resolve():

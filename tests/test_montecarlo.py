@@ -1,7 +1,7 @@
 """Monte Carlo studies of the random weight-on-hook (docs/model.md sections 8-9).
 
 1. :class:`drillopt.uq.scenarios.ScenarioRunner`: a scenario's numbers do not depend on the batch it
-   is in; against :func:`drillopt.dynamics.simulator.simulate` (a known failure by one ulp in the
+   is in; against :func:`drillopt.dynamics.simulation.simulate` (a known failure by one ulp in the
    last steps, see test_scenario_equals_simulate); metrics, hook load, bad inputs.
 2. Failures: scenarios that diverge or do not converge are reported and do not touch the others.
 3. The same seed gives the same numbers on every executor ("serial", "processes", "dask") and
@@ -37,7 +37,7 @@ import zarr
 
 from drillopt.cli import common, main
 from drillopt.dynamics.results import series_metrics
-from drillopt.dynamics.simulator import SimulationError, simulate, simulator
+from drillopt.dynamics.simulation import SimulationError, simulate, simulator
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.casefile import load_case
 from drillopt.uq.ensemble import ensemble_statistics

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from drillopt.dynamics.compile import find_compiler
-from drillopt.dynamics.simulator import simulator
+from drillopt.dynamics.simulation import simulator
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model

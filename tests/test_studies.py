@@ -65,7 +65,7 @@ def test_weight_on_hook_study_small(tmp_path, capsys, monkeypatch):
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary) == {"1000", "5000"}
 
-    from drillopt.dynamics.simulator import simulator
+    from drillopt.dynamics.simulation import simulator
     from drillopt.dynamics.system import DynamicsOptions
     from drillopt.io.casefile import load_case
 
@@ -229,7 +229,7 @@ def test_full_nonlinear_study_small(tmp_path, capsys):
     assert excited["linear"]["max_lateral_displacement_mm"] > 0.1
     assert [a["dt_s"] for a in excited["seed_kinematics"]] == [0.002, 0.0005]
 
-    from drillopt.dynamics.simulator import simulate
+    from drillopt.dynamics.simulation import simulate
     from drillopt.dynamics.system import DynamicsOptions
     from drillopt.io.casefile import load_case
 

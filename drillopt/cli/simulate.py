@@ -174,7 +174,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         kinematics=args.kinematics,
     )
 
-    from drillopt.dynamics.simulator import SimulationError, simulator
+    from drillopt.dynamics.simulation import SimulationError, simulator
 
     quiet = args.quiet
     if not quiet:

@@ -11,7 +11,7 @@ from drillopt.dynamics.newmark import SymbolicSystem, build_functions
 from drillopt.dynamics.plots import plot_time_series
 from drillopt.dynamics.reference import NumpyReference
 from drillopt.dynamics.results import Result, series_metrics, stick_slip_metrics
-from drillopt.dynamics.simulator import SimulationError, Simulator, simulate, simulator
+from drillopt.dynamics.simulation import SimulationError, Simulator, simulate, simulator
 from drillopt.dynamics.system import (
     METHODS,
     PARAMETERS,

@@ -27,7 +27,7 @@ import numpy as np
 from drillopt.dynamics.compile import CompiledFunction, compiled
 from drillopt.dynamics.newmark import CONSTANTS
 from drillopt.dynamics.results import series_metrics
-from drillopt.dynamics.simulator import (
+from drillopt.dynamics.simulation import (
     DEFAULT_CHUNK,
     DIVERGENCE_LIMIT,
     Simulator,
