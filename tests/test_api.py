@@ -84,16 +84,30 @@ def test_bad_values_are_named(case, kwargs, message):
 
 def test_units_and_si_give_the_same_run(case):
     a = do.simulate(case, wob="100 kN", rpm=120, flow="1.5 m/s", t_end="1 s", dt="2 ms")
-    b = do.simulate(case, wob=1e5, rpm="120 rpm", flow=1.5 * case.sections[0].inner_area,
-                    t_end=1.0, dt=0.002)
+    b = do.simulate(
+        case, wob=1e5, rpm="120 rpm", flow=1.5 * case.sections[0].inner_area, t_end=1.0, dt=0.002
+    )
     assert isinstance(a, do.Result)
     assert _same(a.metrics(), b.metrics())
 
 
 def test_api_and_command_line_agree(case, capsys):
     res = do.simulate("ritto2009", wob="90 kN", rpm=150, t_end="2 s", start="steady")
-    code = main(["simulate", "--wob", "90 kN", "--rpm", "150", "--t-end", "2",
-                 "--start", "steady", "--json", "--quiet"])
+    code = main(
+        [
+            "simulate",
+            "--wob",
+            "90 kN",
+            "--rpm",
+            "150",
+            "--t-end",
+            "2",
+            "--start",
+            "steady",
+            "--json",
+            "--quiet",
+        ]
+    )
     assert code == 0
     cli = json.loads(capsys.readouterr().out)
     m = res.metrics()
