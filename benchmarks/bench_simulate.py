@@ -18,7 +18,7 @@ For the built-in case ``ritto2009`` (56 elements, 32 modes) at the default time 
   cached libraries and the run);
 - the floating-point rate of the compiled run against this machine's dense matrix-multiply rate
   (numpy float64 1000 x 1000 matmul, BLAS limited to one thread through the environment);
-- the same 20 s seed run with the full nonlinear forces f_ke + f_se on (issue 6; target at most
+- the same 20 s seed run with the full nonlinear forces f_ke + f_se on (target at most
   30 s on one core, the seed needed about 60 minutes): building its Functions, its first
   compile, the compiled run (best of N) and its ratio to the run without them measured in this
   same benchmark, the virtual machine's run, and a run with a lateral excitation (collar

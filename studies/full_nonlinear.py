@@ -1,4 +1,4 @@
-"""The seed case with and without the full nonlinear forces f_ke + f_se (issue 6).
+"""The seed case with and without the full nonlinear forces f_ke + f_se.
 
 Run: ``python studies/full_nonlinear.py [--t-end 20] [--eccentricity 5mm] [--out-dir DIR]``
 

@@ -1,4 +1,4 @@
-"""The reduced dynamics with the full nonlinear forces on (issue 6; docs/model.md section 7).
+"""The reduced dynamics with the full nonlinear forces on (docs/model.md section 7).
 
 - energy: rpm 0, initial twist and deflection, no damping, no contact, no bit: the total energy
   1/2 v^T M v + 1/2 q^T K q + T_h + U_h is conserved to the integrator's accuracy (its variation

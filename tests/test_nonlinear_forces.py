@@ -1,5 +1,4 @@
-"""The full nonlinear forces f_ke, f_se (drillopt.fe.nonlinear; docs/model.md sections 2, 7; issue
-6).
+"""The full nonlinear forces f_ke, f_se (drillopt.fe.nonlinear; docs/model.md sections 2, 7).
 
 - the CasADi energies equal the brute-force NumPy energies (displacement field -> complex-step
   grad p -> Green-Lagrange -> polar quadrature of the section), to round-off;
