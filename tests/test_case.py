@@ -344,7 +344,7 @@ BAD_CASES: list[tuple[str, Callable[[dict[str, Any]], None], str, str]] = [
         "missing",
     ),
     # unknown fields at any level
-    ("unknown top", _set(("fluids",), {}), "fluids", "'fluids'"),
+    ("unknown top", _set(("fluids",), {}), "fluids", "an unknown table [fluids]"),
     ("unknown in table", _set(("fluid", "densty"), "1 kg/m^3"), "fluid.densty", "'densty'"),
     (
         "unknown in section",

@@ -101,11 +101,12 @@ def test_both_fields_from_toml_text(seed) -> None:
         ),
         (
             {"kinematics": "Seed"},
-            "model.kinematics: got 'Seed', expected one of 'consistent' or 'seed'",
+            "model.kinematics: got 'Seed', expected one of 'consistent' or 'seed'; "
+            "did you mean 'seed'?",
         ),
         (
             {"kinematics": True},
-            "model.kinematics: got True, expected a string, for example 'consistent'",
+            "model.kinematics: got True, expected a string, one of 'consistent' or 'seed'",
         ),
     ],
 )

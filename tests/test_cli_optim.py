@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from drillopt.cli import main
-from drillopt.optim.study import load_study, save_study
+from drillopt.optim.studyfile import load_study, save_study
 
 if sys.version_info >= (3, 11):
     import tomllib

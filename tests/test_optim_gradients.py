@@ -75,7 +75,8 @@ from drillopt.optim.quantities import (
     quantity_function,
 )
 from drillopt.optim.rules import common_uniforms, gauss_scenarios, sample_scenarios
-from drillopt.optim.study import Limit, load_study
+from drillopt.optim.study import Limit
+from drillopt.optim.studyfile import load_study
 from drillopt.reduced.critical import CriticalBitForce
 from drillopt.reduced.model import build_model
 from drillopt.reduced.prestress import critical_bit_force

@@ -17,7 +17,7 @@ import pytest
 from drillopt.optim.formulation import exact_report
 from drillopt.optim.problem import ScenarioEvaluator
 from drillopt.optim.run import grid_verification, optimize
-from drillopt.optim.study import load_study
+from drillopt.optim.studyfile import load_study
 
 if sys.version_info >= (3, 11):
     import tomllib

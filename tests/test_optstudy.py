@@ -1,4 +1,4 @@
-"""Tests of the study files of the robust setpoint optimisation (drillopt.optim.study)."""
+"""Tests of the study files of the robust setpoint optimisation (drillopt.optim.studyfile)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,8 @@ except ModuleNotFoundError:  # pragma: no cover - python 3.10
     import tomli as tomllib
 
 from drillopt.dynamics.system import PARAMETERS, DynamicsOptions
-from drillopt.io.casefile import case_to_dict, dumps_toml, load_case, save_case
+from drillopt.io.casefile import CaseError, case_to_dict, dumps_toml, load_case, save_case
+from drillopt.io.schema import SchemaError
 from drillopt.optim.study import (
     DECISIONS,
     LIMITS,
@@ -29,10 +30,10 @@ from drillopt.optim.study import (
     Study,
     StudyError,
     Uncertainty,
-    load_study,
-    save_study,
-    study_to_dict,
 )
+from drillopt.optim.studyfile import load_study, save_study, study_to_dict
+from drillopt.reduced.critical import CriticalBitForce
+from drillopt.reduced.model import Model
 from drillopt.uq.laws import max_sigma
 
 STUDY_FILE = Path(__file__).resolve().parents[1] / "studies" / "robust_vs_nominal.toml"
@@ -323,6 +324,8 @@ def test_relative_case_path_is_relative_to_the_study_file(tmp_path, monkeypatch,
     save_case(other, tmp_path / "cases" / "heavy.toml")
     data = minimal()
     data["case"] = "cases/heavy.toml"
+    # the heavier mud lowers f_c,cr below 100 kN (99.99 kN at 3 m/s): a lower upper bound
+    data["decision"]["bit_force"]["upper"] = "90 kN"
     study_path = tmp_path / "study.toml"
     study_path.write_text(dumps_toml(data), encoding="utf-8")
     monkeypatch.chdir(tmp_path / "cases")  # not the study's directory
@@ -447,7 +450,7 @@ BAD = [
     (
         _set("decision.hook_load", {"lower": "978 kN", "upper": "1038 kN"}),
         "decision.hook_load",
-        "a table [decision.hook_load] as well as [decision.bit_force]",
+        "both [decision.bit_force] and [decision.hook_load]",
         ["exactly one"],
     ),
     (_hook_load_instead, "decision.hook_load.lower", "'400 kN'", ["]408 kN, 1078 kN["]),
@@ -508,7 +511,7 @@ BAD = [
     (_set("uncertainty.sigma", "0 kN"), "uncertainty.sigma", "'0 kN'", ["> 0 N"]),
     (
         _set("uncertainty.delta", 0.005),
-        "uncertainty.sigma",
+        "uncertainty.delta",
         "both sigma = '5 kN' and delta = 0.005",
         ["exactly one"],
     ),
@@ -569,6 +572,34 @@ def test_upper_bit_force_above_the_critical_bit_force(shipped) -> None:
     assert "'978 kN'" in problem and "985 kN" in problem  # w_2 - 93 kN
     # A critical bit force above the bound is accepted.
     assert load_study(shipped, critical_bit_force=lambda u: 103e3).bit_force.upper == 100e3
+
+
+def test_load_checks_against_the_model_and_keeps_it(shipped) -> None:
+    study = load_study(shipped)
+    assert isinstance(study.model, Model) and study.model.case == study.case
+    crit = study.critical_bit_force
+    assert isinstance(crit, CriticalBitForce)
+    # the seed's f_c,cr (docs/model.md section 5): 103.26 kN at 0.5 m/s, 102.95 kN at 3 m/s
+    assert crit(0.5) == pytest.approx(103.256e3, rel=1e-5)
+    assert crit(3.0) == pytest.approx(102.951e3, rel=1e-5)
+    assert load_study(shipped).model is study.model  # one model for the studies of a case
+    assert "model" not in study_to_dict(study) and "model" not in study.to_dict()
+    assert "critical_bit_force" not in repr(study)
+    # without any argument, the bound is checked against the model's f_c,cr
+    shipped["decision"]["bit_force"]["upper"] = "103 kN"
+    problem = find(problems_of(shipped), "decision.bit_force.upper")
+    assert "expected a bit force < 102.95149 kN (got 103 kN)" in problem
+    assert "U_i = 3 m/s" in problem
+    # a given critical bit force replaces the model's, and is kept
+    own = lambda u: 104e3  # noqa: E731
+    assert load_study(shipped, critical_bit_force=own).critical_bit_force is own
+
+
+def test_errors_are_schema_errors(shipped) -> None:
+    shipped["scenarios"]["n"] = 0
+    with pytest.raises(SchemaError) as info:
+        load_study(shipped)
+    assert isinstance(info.value, StudyError) and issubclass(CaseError, SchemaError)
 
 
 def test_inline_case_problems_are_reported_under_case(shipped, seed_case) -> None:

@@ -210,15 +210,10 @@ def json_clean(obj: object) -> object:
 
 
 def load_study_arg(path: str):
-    from drillopt.optim.study import load_study
-    from drillopt.reduced.model import build_model
+    """The study file ``path``, validated once (its model and critical bit force included)."""
+    from drillopt.optim.studyfile import load_study
 
-    study = load_study(path)
-    # the dynamics refuse buckled setpoints: check the bit-force bound against the model's
-    from drillopt.reduced.critical import CriticalBitForce
-
-    crit = CriticalBitForce(build_model(study.case), study.inlet_velocity.upper * 1.05)
-    return load_study(path, critical_bit_force=crit)
+    return load_study(path)
 
 
 def say_to_stderr(quiet: bool) -> Callable[[str], None]:

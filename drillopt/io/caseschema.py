@@ -1,0 +1,318 @@
+"""The schema of the case files (:mod:`drillopt.io.schema`): every table and field of a case.
+
+:func:`drillopt.io.casefile.load_case` reads a case against :data:`CASE_SCHEMA`;
+``docs/reference/case-file.md`` is generated from it (``docs/gen_reference.py``). The meaning
+of the values is in docs/model.md (section 1 for the seed case's data).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from drillopt.io.case import KINEMATICS, Basis
+from drillopt.io.schema import NON_NEGATIVE, POSITIVE, Field, Table
+
+__all__ = ["CASE_SCHEMA"]
+
+
+def _q(dimension: str, example: str, description: str, **kw: Any) -> Field:
+    return Field("quantity", dimension, example, description=description, **kw)
+
+
+def _n(example: str, description: str, **kw: Any) -> Field:
+    return Field("number", example=example, description=description, **kw)
+
+
+_MATERIAL = Table(
+    "material",
+    {
+        "youngs_modulus": _q("Pa", "210 GPa", "Young's modulus E", **POSITIVE),
+        "density": _q("kg/m^3", "7850 kg/m^3", "the steel density rho", **POSITIVE),
+        "poisson_ratio": _n(
+            "0.29", "Poisson's ratio nu (G = E / (2 (1 + nu)))", lower=-1.0, upper=0.5
+        ),
+        "shear_factor": _n(
+            "0.8571428571428571",
+            "the Timoshenko shear correction factor k_s (6/7 for a tube)",
+            lower=0.0,
+            upper=1.0,
+            upper_open=False,
+        ),
+    },
+    "The steel of every section; a section's own `[sections.material]` table overrides it.",
+    required=False,
+    rules=("Required unless every section has its own `[sections.material]` table.",),
+)
+
+_SECTIONS = Table(
+    "sections",
+    {
+        "name": Field(
+            "text",
+            example="drill pipe",
+            required=False,
+            description="the label of the section in reports (default: section i)",
+        ),
+        "length": _q("m", "1400 m", "the length of the section", **POSITIVE),
+        "outer_diameter": _q("m", "0.127 m", "the outer diameter D_o", **POSITIVE),
+        "inner_diameter": _q(
+            "m",
+            "0.095 m",
+            "the inner diameter D_i (the drilling fluid flows down the bore)",
+            note=" (the drilling fluid flows down the bore, so every section must be hollow)",
+            **POSITIVE,
+        ),
+        "elements": Field(
+            "integer",
+            example="42",
+            lower=1,
+            lower_open=False,
+            description="the number of finite elements of the section (equal elements)",
+        ),
+    },
+    "The tubular sections of the string, from the top (x = 0) to the bit.",
+    array=True,
+    tables=(
+        Table(
+            "material",
+            _MATERIAL.fields,
+            "The steel of this section, instead of the top-level `[material]`.",
+            required=False,
+        ),
+    ),
+    rules=(
+        "At least one section.",
+        "inner_diameter < outer_diameter < borehole.diameter (the string fits in the hole).",
+    ),
+)
+
+_BOREHOLE = Table(
+    "borehole",
+    {"diameter": _q("m", "0.3 m", "the borehole (channel) diameter D_ch", **POSITIVE)},
+    "The hole.",
+)
+
+_STABILIZERS = Table(
+    "stabilizers",
+    {
+        "position": _q("m", "1400 m", "the position x_stab, from the top"),
+        "stiffness": _q("N/m", "17.5 MN/m", "the lateral stiffness k_stab", **POSITIVE),
+    },
+    "Lateral springs on v and w (docs/model.md section 3).",
+    required=False,
+    array=True,
+    rules=(
+        "position is inside the string (0 < x < L) and on a node of the mesh (each section is "
+        "split into `elements` equal elements; a position within 1e-6 L of a node snaps to it).",
+        "At most one stabilizer per node.",
+    ),
+)
+
+_FLUID = Table(
+    "fluid",
+    {
+        "density": _q("kg/m^3", "1200 kg/m^3", "the drilling-fluid density rho_f", **POSITIVE),
+        "inlet_velocity": _q(
+            "m/s",
+            "1.5 m/s",
+            "the mean fluid velocity U_i inside the top section",
+            required=False,
+            **NON_NEGATIVE,
+        ),
+        "flow_rate": _q(
+            "m^3/s",
+            "500 gpm",
+            "the flow rate Q, stored as U_i = Q / A_i of the top section",
+            required=False,
+            **NON_NEGATIVE,
+        ),
+        "drag_coefficient": _n(
+            "0.0125", "the fluid viscous damping coefficient C_f", **NON_NEGATIVE
+        ),
+        "viscous_damping": _q(
+            "N*s/m^2",
+            "0 N*s/m^2",
+            "the second fluid damping coefficient k, per metre of string",
+            **NON_NEGATIVE,
+        ),
+    },
+    "The drilling fluid (docs/model.md section 4).",
+    rules=("Exactly one of inlet_velocity and flow_rate.",),
+)
+
+_BIT_ROCK = Table(
+    "bit_rock",
+    {
+        "a1": _q("m/s", "3.429e-3 m/s", "the constant a1 of the law", **NON_NEGATIVE),
+        "a2": _q("m/(N*s)", "5.672e-8 m/(N*s)", "the constant a2 of the law", **POSITIVE),
+        "a3": _q("m/rad", "1.374e-4 m/rad", "the constant a3 of the law", **NON_NEGATIVE),
+        "a4": _q("N*rad", "9.537e6 N*rad", "the constant a4 of the law", **NON_NEGATIVE),
+        "a5": _q("N*m", "1.475e3 N*m", "the constant a5 of the law", **NON_NEGATIVE),
+        "regularisation": _q(
+            "rad/s", "2 rad/s", "the speed e that regularises the law near zero", **POSITIVE
+        ),
+    },
+    "The bit-rock law (docs/model.md section 6): ROP = Z^2 (a2 WOB - a1) + Z a3 w_bit, "
+    "Z = w / sqrt(w^2 + e^2).",
+)
+
+_CONTACT = Table(
+    "contact",
+    {
+        "stiffness": _q("N/m", "1e8 N/m", "the impact stiffness k_ip", **POSITIVE),
+        "friction": _n("0.0005", "the string-wall friction coefficient mu_ip", **NON_NEGATIVE),
+    },
+    "Borehole impact and rubbing (docs/model.md section 6).",
+)
+
+_DAMPING = Table(
+    "damping",
+    {
+        "rayleigh_mass": _q(
+            "1/s",
+            "0.01 1/s",
+            "alpha_R in C = alpha_R (M + M_f) + beta_R (K + K_f + K_g)",
+            **NON_NEGATIVE,
+        ),
+        "rayleigh_stiffness": _q("s", "0.0003 s", "beta_R", **NON_NEGATIVE),
+        "rigid_axial": _q(
+            "N*s/m", "0.05 N*s/m", "c_1, on the axial rigid-body mode", **NON_NEGATIVE
+        ),
+        "rigid_torsional": _q(
+            "N*m*s", "0.05 N*m*s", "c_2, on the torsional rigid-body mode", **NON_NEGATIVE
+        ),
+    },
+    "Damping (docs/model.md sections 1 and 7).",
+)
+
+_OPERATING_POINT = Table(
+    "operating_point",
+    {
+        "rotary_speed": _q(
+            "rad/s", "100 rpm", "the rotary speed Omega_x imposed at the top", **NON_NEGATIVE
+        ),
+        "bit_force": _q("N", "100 kN", "the static weight on bit f_c", **NON_NEGATIVE),
+    },
+    "The setpoints.",
+)
+
+_HOOK_LOAD = Table(
+    "hook_load",
+    {
+        "minimum": _q("N", "408 kN", "w_1", **NON_NEGATIVE),
+        "maximum": _q("N", "1078 kN", "w_2 (a case input, not the model's weight)", **POSITIVE),
+    },
+    "The support ]w_1, w_2[ of the random weight-on-hook (docs/model.md section 8); its mean is "
+    "w_0 = w_2 - f_c.",
+    rules=("minimum < maximum.",),
+)
+
+_BASIS_DEFAULTS = Basis()
+_BASIS = Table(
+    "basis",
+    {
+        **{
+            name: Field(
+                "integer",
+                example=str(getattr(_BASIS_DEFAULTS, name)),
+                lower=0,
+                lower_open=False,
+                required=False,
+                default=getattr(_BASIS_DEFAULTS, name),
+                description=f"the number of {name} modes",
+            )
+            for name in ("axial", "torsional", "lateral")
+        },
+        "rigid": Field(
+            "integer",
+            example="2",
+            choices=(0, 1, 2),
+            required=False,
+            default=_BASIS_DEFAULTS.rigid,
+            description="the number of rigid-body modes (axial, then torsional)",
+        ),
+    },
+    "The normal modes kept in the reduced basis, by type (docs/model.md section 7).",
+    required=False,
+)
+
+_EXCITATION = Table(
+    "excitation",
+    {
+        "initial_deflection": _q(
+            "m",
+            "0.01 m",
+            "the amplitude of an initial deflection in the first lateral mode of each plane",
+            required=False,
+            default="0 m",
+            **NON_NEGATIVE,
+        ),
+        "eccentricity": _q(
+            "m",
+            "0.005 m",
+            "the mass eccentricity of the last section (a rotating unbalance force)",
+            required=False,
+            default="0 m",
+            **NON_NEGATIVE,
+        ),
+    },
+    "Optional lateral excitation (docs/model.md section 7), off as in the seed.",
+    required=False,
+)
+
+_MODEL = Table(
+    "model",
+    {
+        "nonlinear_forces": Field(
+            "boolean",
+            example="true",
+            required=False,
+            default=False,
+            description="whether the full nonlinear forces f_ke and f_se are on",
+        ),
+        "kinematics": Field(
+            "text",
+            example="consistent",
+            choices=KINEMATICS,
+            required=False,
+            default="consistent",
+            description="the displacement field the nonlinear forces are derived from",
+        ),
+    },
+    "Which forces of the model are on (docs/model.md section 7).",
+    required=False,
+)
+
+#: The schema of a case file.
+CASE_SCHEMA = Table(
+    "",
+    {
+        "name": Field("text", example="ritto2009", description="the case name"),
+        "description": Field(
+            "text", example="...", required=False, default="", description="free text"
+        ),
+        "gravity": _q(
+            "m/s^2",
+            "9.81 m/s^2",
+            "the acceleration of gravity g",
+            required=False,
+            default="9.81 m/s^2",
+            **NON_NEGATIVE,
+        ),
+    },
+    tables=(
+        _MATERIAL,
+        _SECTIONS,
+        _BOREHOLE,
+        _STABILIZERS,
+        _FLUID,
+        _BIT_ROCK,
+        _CONTACT,
+        _DAMPING,
+        _OPERATING_POINT,
+        _HOOK_LOAD,
+        _BASIS,
+        _EXCITATION,
+        _MODEL,
+    ),
+)

@@ -1,0 +1,556 @@
+"""Study files of the robust setpoint optimisation: loading (validated) and writing (TOML).
+
+A study file states the problem of docs/optimization.md (:class:`drillopt.optim.study.Study`);
+quantities are strings with units (``"80 kN"``, ``"120 rpm"``, ``"500 gpm"``). :func:`load_study`
+reads it against :data:`drillopt.optim.studyschema.STUDY_SCHEMA` (``docs/reference/study-file.md``),
+converts the values to SI and checks every field and the rules between them, reporting every
+problem at once in a :class:`~drillopt.optim.study.StudyError` (``field.path: got VALUE,
+expected WHAT``). The dynamics refuse a bit force above the model's critical bit force f_c,cr(U_i)
+(the reduced model of a buckled string is not valid; docs/model.md section 5), so
+:func:`load_study` builds the case's model and f_c,cr once, checks the bit-force bounds against
+them and keeps both in the study for the evaluation. :func:`save_study` writes a study back with
+SI strings so that it loads back to an equal study.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from drillopt.io.case import Case
+from drillopt.io.casefile import CaseError, builtin_cases, case_to_dict, load_case
+from drillopt.io.schema import (
+    ABSENT,
+    Checker,
+    Table,
+    all_valid,
+    dump_fields,
+    dumps_toml,
+    loads_toml,
+    show,
+    si,
+    suggestion,
+)
+from drillopt.io.units import to_unit
+from drillopt.optim.study import (
+    LIMITS,
+    Decision,
+    Limit,
+    Objective,
+    ScenarioRule,
+    SimulationSettings,
+    SolverSettings,
+    Study,
+    StudyError,
+    Uncertainty,
+    Verification,
+)
+from drillopt.optim.studyschema import STUDY_SCHEMA, check_critical, check_sigma
+from drillopt.reduced.critical import CriticalBitForce
+from drillopt.reduced.model import Model, build_model
+
+__all__ = ["load_study", "study_to_dict", "save_study"]
+
+_T = STUDY_SCHEMA.table
+_FILE_KEYS = {"bit_force": "bit_force", "inlet_velocity": "flow", "rotary_speed": "rotary_speed"}
+_BOUND_FIELDS = ("lower", "upper", "start")
+
+
+# -- Validation ------------------------------------------------------------------------------------
+
+
+def _kn(value: float) -> str:
+    return f"{value / 1e3:.8g} kN"
+
+
+def _rpm(value: float) -> str:
+    return f"{to_unit(value, 'rad/s', 'rpm'):.8g} rpm"
+
+
+def _ms(value: float) -> str:
+    return f"{value:.8g} m/s"
+
+
+def _load_case(ck: Checker, raw: Any, base: Path) -> Case | None:
+    """The study's case; its problems are reported under ``case``."""
+    names = builtin_cases()
+    where = ""
+    if isinstance(raw, str) and raw and (base / raw).is_file():  # (base / "/abs" is "/abs")
+        source: Any = base / raw
+        where = f" (in the case file {str(source)!r})"
+    elif isinstance(raw, Mapping) or (isinstance(raw, str) and raw in names):
+        source = raw
+    else:
+        expected = (
+            f"a built-in case name ({', '.join(names)}), a path to a case file (relative to the "
+            f"study's directory {str(base)!r}) or an inline table [case]"
+        )
+        if isinstance(raw, str) and raw:
+            expected += f"; no such file or built-in case{suggestion(raw, names)}"
+        ck.add("case", show(raw), expected)
+        return None
+    try:
+        return load_case(source)
+    except CaseError as exc:
+        ck.problems.extend(f"case.{p}{where}" for p in exc.problems)
+        return None
+
+
+def _clip(value: float, lo: float, hi: float) -> float:
+    return min(max(float(value), lo), hi)
+
+
+def _decision_table(
+    ck: Checker, dec: Mapping[str, Any], key: str, missing: str = ""
+) -> dict[str, Any] | None:
+    """lower, upper and start of ``[decision.KEY]`` (start ABSENT if absent), or None."""
+    path = f"decision.{key}"
+    if key not in dec:
+        if missing:
+            ck.add(
+                path,
+                "nothing (missing table)",
+                f"a table [{path}] with lower and upper (and optionally start), {missing}",
+            )
+        return None
+    return ck.read(dec[key], path, _T("decision").table(key))
+
+
+def _ordered(
+    ck: Checker, v: dict[str, Any], raw: Mapping[str, Any], path: str, unit: Callable
+) -> bool:
+    """lower < upper and lower <= start <= upper (in the units of ``unit``); False if not or if
+    a bound is bad."""
+    lo, hi, start = v["lower"], v["upper"], v["start"]
+    if lo is None or hi is None:
+        return False
+    text = f"a value < {path}.upper = {{}} (got {unit(lo)})"
+    if not ck.below(f"{path}.lower", raw["lower"], lo, hi, text, unit):
+        return False
+    if start is not None and start is not ABSENT and not lo <= start <= hi:
+        ck.add(
+            f"{path}.start",
+            show(raw["start"]),
+            f"a value in [{path}.lower, {path}.upper] = [{unit(lo)}, {unit(hi)}] "
+            f"(got {unit(start)})",
+        )
+        return False
+    return start is not None
+
+
+def _force_decision(ck: Checker, dec: Mapping[str, Any], case: Case | None) -> Decision | None:
+    """[decision.bit_force] or [decision.hook_load], as the bit-force decision."""
+    hints = {
+        "bit_force": "the bit force f_c, for example lower = '40 kN', upper = '100 kN'",
+        "hook_load": "the mean hook load w_0 = w_2 - f_c",
+    }
+    key = ck.exactly_one(dec, "decision", hints, tables=True)
+    if key is None:
+        for k in hints:  # report the problems of both tables too
+            _decision_table(ck, dec, k)
+        return None
+    path, raw = f"decision.{key}", dec[key]
+    v = _decision_table(ck, dec, key)
+    if v is None:
+        return None
+    ok = True
+    if case is not None:
+        w1, w2 = case.hook_load.minimum, case.hook_load.maximum
+        for name in _BOUND_FIELDS:
+            x = v[name]
+            if x is None or x is ABSENT:
+                continue
+            if key == "bit_force" and not x < w2 - w1:
+                ck.add(
+                    f"{path}.{name}",
+                    show(raw[name]),
+                    f"a bit force < w_2 - w_1 = {_kn(w2 - w1)} so that the mean hook load "
+                    f"w_0 = w_2 - f_c stays inside ]w_1, w_2[ = ]{_kn(w1)}, {_kn(w2)}[ of the "
+                    "case (docs/model.md section 8)",
+                )
+                ok = False
+            elif key == "hook_load" and not w1 < x < w2:
+                ck.add(
+                    f"{path}.{name}",
+                    show(raw[name]),
+                    f"a hook load inside ]w_1, w_2[ = ]{_kn(w1)}, {_kn(w2)}[ of the case "
+                    "(docs/model.md section 8)",
+                )
+                ok = False
+    ok = _ordered(ck, v, raw, path, _kn) and ok
+    if not ok or case is None:
+        return None
+    w2 = case.hook_load.maximum
+    lo, hi, start = v["lower"], v["upper"], v["start"]
+    if key == "hook_load":  # f_c = w_2 - w_0: the bounds swap
+        lo, hi = w2 - hi, w2 - lo
+        start = start if start is ABSENT else w2 - start
+    if start is ABSENT:
+        start = _clip(case.operating_point.bit_force, lo, hi)
+    return Decision("bit_force", lo, hi, start, "N", given_as=key)
+
+
+def _speed_decision(ck: Checker, dec: Mapping[str, Any], case: Case | None) -> Decision | None:
+    path = "decision.rotary_speed"
+    v = _decision_table(ck, dec, "rotary_speed", "for example lower = '60 rpm', upper = '200 rpm'")
+    if v is None or not _ordered(ck, v, dec["rotary_speed"], path, _rpm) or case is None:
+        return None
+    lo, hi, start = v["lower"], v["upper"], v["start"]
+    if start is ABSENT:
+        start = _clip(case.operating_point.rotary_speed, lo, hi)
+    return Decision("rotary_speed", lo, hi, start, "rad/s", given_as="rotary_speed")
+
+
+def _flow_decision(ck: Checker, dec: Mapping[str, Any], case: Case | None) -> Decision | None:
+    missing = "inlet velocities or flow rates, for example lower = '0.5 m/s', upper = '3 m/s'"
+    v = _decision_table(ck, dec, "flow", missing)
+    if v is None or case is None:
+        return None
+    area = case.sections[0].inner_area
+    any_rate = False
+    for name, x in v.items():
+        if isinstance(x, tuple):
+            value, dimension = x
+            any_rate = any_rate or dimension == "m^3/s"
+            v[name] = value / area if dimension == "m^3/s" else value  # U_i = Q / A_i
+    if not _ordered(ck, v, dec["flow"], "decision.flow", _ms):
+        return None
+    lo, hi, start = v["lower"], v["upper"], v["start"]
+    if start is ABSENT:
+        start = _clip(case.fluid.inlet_velocity, lo, hi)
+    given_as = "flow_rate" if any_rate else "inlet_velocity"
+    return Decision("inlet_velocity", lo, hi, start, "m/s", given_as=given_as)
+
+
+def _uncertainty(ck: Checker, raw: Any) -> Uncertainty | None:
+    v = ck.read(raw, "uncertainty", _T("uncertainty"))
+    if v is None:
+        return None
+    hints = {
+        "sigma": "the standard deviation of the hook load, for example '5 kN'",
+        "delta": "sigma / w_0, for example 0.005",
+    }
+    key = ck.exactly_one(raw, "uncertainty", hints)
+    return None if key is None or v[key] is None else Uncertainty(**{key: v[key]})
+
+
+@functools.lru_cache(maxsize=4)
+def _model(case: Case) -> Model:
+    """The model of a case, built once for the studies of equal cases."""
+    return build_model(case)
+
+
+@functools.lru_cache(maxsize=8)
+def _critical(case: Case, u_max: float) -> CriticalBitForce:
+    """f_c,cr(U_i) of the model of a case on [0, u_max], fitted once per case and range."""
+    return CriticalBitForce(_model(case), u_max)
+
+
+def _limits(ck: Checker, top: Mapping[str, Any]) -> tuple[Limit, ...] | None:
+    table = ck.table(top.get("limits", {}), "limits", _T("limits").keys)
+    if table is None:
+        return None
+    out: list[Limit] = []
+    for spec in _T("limits").tables:
+        path, sub = f"limits.{spec.name}", table.get(spec.name, {})
+        v = ck.read(sub, path, spec)
+        if v is None:
+            continue
+        form = v.get("form", "deterministic")
+        for key, used_by in (("beta", "cvar"), ("eps", "chance")):
+            if key in v and form is not None and form != used_by:
+                ck.only_with(sub, path, key, "form", used_by, form)
+                v[key] = ABSENT
+        if all_valid(v):
+            kw = {k: None if v.get(k, ABSENT) is ABSENT else v[k] for k in ("beta", "eps")}
+            smoothing = v.get("smoothing")
+            out.append(Limit(spec.name, v["enabled"], form, v["max"], smoothing=smoothing, **kw))
+    return tuple(out) if len(out) == len(LIMITS) else None
+
+
+def _simulation(ck: Checker, top: Mapping[str, Any]) -> dict[str, Any] | None:
+    raw = top.get("simulation", {})
+    sim = ck.read(raw, "simulation", _T("simulation"))
+    if sim is None:
+        return None
+    t_end, t_a, dt = sim["t_end"], sim["window_start"], sim["dt"]
+    defaults = {k: f.default for k, f in _T("simulation").fields.items()}
+    if not ck.below(
+        "simulation.window_start",
+        raw.get("window_start", defaults["window_start"]),
+        t_a,
+        t_end,
+        "a time < simulation.t_end = {} s (the window [window_start, t_end] must not be empty)",
+    ):
+        sim["window_start"] = None
+    elif (
+        t_end is not None
+        and t_a is not None
+        and not ck.below(
+            "simulation.dt",
+            raw.get("dt", defaults["dt"]),
+            dt,
+            t_end - t_a,
+            "a time step < t_end - window_start = {} s (the window must hold several steps)",
+        )
+    ):
+        sim["dt"] = None
+    start = sim["start"]
+    if start is not None and not ck.only_with(
+        raw, "simulation", "perturbation", "start", "steady", start
+    ):
+        sim["perturbation"] = None
+    return sim
+
+
+def _build(
+    data: Any,
+    source: str,
+    base: Path,
+    text: str | None,
+    critical_bit_force: Callable[[float], float] | None,
+) -> Study:
+    if not isinstance(data, Mapping):
+        raise StudyError([f"study: got {show(data)}, expected a table (a TOML document)"], source)
+    ck = Checker()
+    top = ck.table(data, "", STUDY_SCHEMA.keys)
+    assert top is not None
+    head = ck.fields(top, "", {k: STUDY_SCHEMA.fields[k] for k in ("name", "description")})
+    case: Case | None = None
+    if "case" in top:
+        case = _load_case(ck, top["case"], base)
+    else:
+        ck.add(
+            "case",
+            "nothing (missing field)",
+            f"a built-in case name ({', '.join(builtin_cases())}) or a path to a case file, "
+            "for example case = 'ritto2009'",
+        )
+
+    bf = flow = speed = unc = None
+    dec = None
+    if "decision" not in top:
+        ck.add(
+            "decision",
+            "nothing (missing table)",
+            "a table [decision] with [decision.bit_force] (or [decision.hook_load]), "
+            "[decision.rotary_speed] and [decision.flow]",
+        )
+    else:
+        dec = ck.table(top["decision"], "decision", _T("decision").keys)
+    if dec is not None:
+        bf = _force_decision(ck, dec, case)
+        speed = _speed_decision(ck, dec, case)
+        flow = _flow_decision(ck, dec, case)
+    if "uncertainty" not in top:
+        ck.add(
+            "uncertainty",
+            "nothing (missing table)",
+            "a table [uncertainty] with sigma (for example '5 kN') or delta (for example 0.005)",
+        )
+    else:
+        unc = _uncertainty(ck, top["uncertainty"])
+    if unc is not None and bf is not None and case is not None:
+        check_sigma(ck, unc, top["uncertainty"], bf, case)
+
+    # The model of the case and its critical bit force: built once, checked, kept in the study.
+    model = crit = None
+    if case is not None:
+        try:
+            model = _model(case)
+        except ValueError as exc:
+            ck.add("case", show(top["case"]), f"a case whose model can be built ({exc})")
+    if model is not None and bf is not None and flow is not None and dec is not None:
+        crit = critical_bit_force
+        if crit is None:
+            try:
+                crit = _critical(case, flow.upper * 1.05)
+            except ValueError as exc:
+                ck.add(
+                    "case",
+                    show(top["case"]),
+                    f"a case whose critical bit force f_c,cr(U_i) "
+                    f"can be computed up to U_i = {_ms(flow.upper * 1.05)} ({exc})",
+                )
+        if crit is not None:
+            check_critical(ck, bf, flow, case, crit, dec)
+
+    sim = _simulation(ck, top)
+    scen = ck.read(top.get("scenarios", {}), "scenarios", _T("scenarios"))
+    obj = ck.read(top.get("objective", {}), "objective", _T("objective"))
+    limits = _limits(ck, top)
+    solver = ck.read(top.get("solver", {}), "solver", _T("solver"))
+    ver_table = top.get("verification", {})
+    ver = ck.read(ver_table, "verification", _T("verification"))
+    if ver is not None and scen is not None:
+        seed, oos = scen["seed"], ver["out_of_sample_seed"]
+        if seed is not None and oos is not None and seed == oos:
+            ck.add(
+                "verification.out_of_sample_seed",
+                show(ver_table.get("out_of_sample_seed", oos)),
+                f"a seed different from scenarios.seed = {seed} (the out-of-sample draws must be "
+                "fresh)",
+            )
+            ver["out_of_sample_seed"] = None
+
+    ck.raise_if_any(StudyError, source)
+    assert case is not None and bf is not None and flow is not None and speed is not None
+    assert unc is not None and limits is not None
+    assert sim is not None and scen is not None and obj is not None
+    assert solver is not None and ver is not None
+    return Study(
+        name=head["name"],
+        description=head["description"],
+        case=case,
+        bit_force=bf,
+        inlet_velocity=flow,
+        rotary_speed=speed,
+        uncertainty=unc,
+        simulation=SimulationSettings(**sim),
+        scenarios=ScenarioRule(**scen),
+        objective=Objective(**obj),
+        limits=limits,
+        solver=SolverSettings(**solver),
+        verification=Verification(**ver),
+        source=source,
+        toml_text=text,
+        model=model,
+        critical_bit_force=crit,
+    )
+
+
+# -- Loading and writing ---------------------------------------------------------------------------
+
+
+def load_study(
+    study: str | os.PathLike[str] | Mapping[str, Any],
+    critical_bit_force: Callable[[float], float] | None = None,
+) -> Study:
+    """Load and validate a study, once and completely.
+
+    After the case is read, its model (:func:`drillopt.reduced.model.build_model`) and its
+    critical bit force f_c,cr(U_i) (:class:`drillopt.reduced.critical.CriticalBitForce` on
+    [0, 1.05 U_i,upper]) are built, the upper bit-force bound is checked against f_c,cr at the
+    two flow bounds and their midpoint (the dynamics refuse a bit force above it: the reduced
+    model of a buckled string is not valid; about 103 kN for the seed case), and both are kept
+    in the study (:attr:`Study.model`, :attr:`Study.critical_bit_force`) for the evaluation.
+    Studies of equal cases share one model.
+
+    Parameters
+    ----------
+    study : str, path-like or mapping
+        A path to a TOML study file, or an already-parsed TOML mapping (a relative case path
+        in it is then relative to the working directory).
+    critical_bit_force : callable, optional
+        f_c,cr(U_i) in N of the inlet velocity in m/s, to check against (and to keep) instead of
+        the model's.
+
+    Returns
+    -------
+    Study
+        The study, every value in SI units.
+
+    Raises
+    ------
+    StudyError
+        If the file cannot be read or any value is invalid. ``problems`` lists every problem as
+        ``field.path: got VALUE, expected WHAT``.
+    """
+    if isinstance(study, Mapping):
+        try:
+            text: str | None = dumps_toml(study)
+        except (TypeError, ValueError):
+            text = None
+        return _build(study, "<dict>", Path.cwd(), text, critical_bit_force)
+    if isinstance(study, (str, os.PathLike)):
+        path = Path(study)
+        if not path.is_file():
+            raise StudyError(
+                [f"study: got {str(study)!r}, expected a path to an existing study file (TOML)"],
+                str(study),
+            )
+        text = path.read_text(encoding="utf-8")
+        data = loads_toml(text, str(path), StudyError)
+        return _build(data, str(path), path.parent, text, critical_bit_force)
+    raise StudyError(
+        [f"study: got {show(study)}, expected a path to a TOML study file or a mapping"],
+        "<unknown>",
+    )
+
+
+def _case_entry(case: Case) -> str | dict[str, Any]:
+    """The built-in name of a case equal to a built-in one, else the case as a table."""
+    if case.name in builtin_cases() and load_case(case.name) == case:
+        return case.name
+    return case_to_dict(case)
+
+
+def _given(obj: Any, table: Table) -> dict[str, Any]:
+    """The fields of ``table`` that ``obj`` holds (not None), as file values."""
+    return dump_fields(obj, {k: f for k, f in table.fields.items() if getattr(obj, k) is not None})
+
+
+def study_to_dict(study: Study) -> dict[str, Any]:
+    """A study as a TOML-able mapping in the study-file schema, quantities as SI strings.
+
+    The bit force is written as ``[decision.bit_force]`` (N) and the flow as inlet velocities
+    (m/s), whatever the file gave; a case equal to a built-in case is written by its name, any
+    other case inline as a ``[case]`` table. Floats are written with ``repr``, so
+    :func:`load_study` on the result gives back an equal study.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+
+    Returns
+    -------
+    dict
+        Mapping in the study-file schema.
+    """
+    simulation = _given(study.simulation, _T("simulation"))
+    if study.simulation.start != "steady":
+        del simulation["perturbation"]
+    return {
+        "name": study.name,
+        "description": study.description,
+        "case": _case_entry(study.case),
+        "decision": {
+            _FILE_KEYS[d.name]: {k: si(getattr(d, k), d.unit_label) for k in _BOUND_FIELDS}
+            for d in study.decisions
+        },
+        "uncertainty": _given(study.uncertainty, _T("uncertainty")),
+        "simulation": simulation,
+        "scenarios": _given(study.scenarios, _T("scenarios")),
+        "objective": _given(study.objective, _T("objective")),
+        "limits": {lim.name: _given(lim, _T("limits").table(lim.name)) for lim in study.limits},
+        "solver": _given(study.solver, _T("solver")),
+        "verification": _given(study.verification, _T("verification")),
+    }
+
+
+def save_study(study: Study, path: str | os.PathLike[str]) -> Path:
+    """Write a study to a TOML file with SI strings (see :func:`study_to_dict`).
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    path : str or path-like
+        File to write (overwritten).
+
+    Returns
+    -------
+    Path
+        The path written; :func:`load_study` on it gives a study equal to ``study``.
+    """
+    path = Path(path)
+    header = (
+        f"# drillopt study {study.name!r}, written by drillopt.optim.studyfile.save_study.\n"
+        "# All quantities are in SI units; see docs/reference/study-file.md for the meaning.\n"
+    )
+    path.write_text(header + dumps_toml(study_to_dict(study)), encoding="utf-8")
+    return path
