@@ -236,7 +236,7 @@ def emit(data: dict, args: argparse.Namespace, text: Callable[[], str]) -> None:
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
     """--nonlinear/--no-nonlinear and --kinematics (default None: the case's [model] table)."""
-    from drillopt.fe.nonlinear import KINEMATICS
+    from drillopt.io.case import KINEMATICS
 
     parser.add_argument(
         "--nonlinear",

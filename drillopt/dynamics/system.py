@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drillopt.fe.mesh import DOF
-from drillopt.fe.nonlinear import KINEMATICS, NonlinearData, nonlinear_data
-from drillopt.io.case import Case
+from drillopt.fe.nonlinear import NonlinearData, nonlinear_data
+from drillopt.io.case import KINEMATICS, Case
+from drillopt.io.schema import choice_problem
 from drillopt.reduced.modes import ReducedModel
 
 #: Order of the parameter vector p of every dynamics Function.
@@ -128,10 +129,9 @@ class DynamicsOptions:
             )
         if self.nonlinear is not None and not isinstance(self.nonlinear, bool):
             problems.append(f"nonlinear: got {self.nonlinear!r}, expected True, False or None")
-        if self.kinematics is not None and self.kinematics not in KINEMATICS:
-            problems.append(
-                f"kinematics: got {self.kinematics!r}, expected one of {KINEMATICS} or None"
-            )
+        bad_kinematics = choice_problem("kinematics", self.kinematics, (*KINEMATICS, None))
+        if bad_kinematics is not None:
+            problems.append(bad_kinematics)
         if problems:
             raise ValueError("; ".join(problems))
 

@@ -72,6 +72,7 @@ from drillopt.fe.elements import shear_parameter
 from drillopt.fe.mesh import DOF, build_mesh
 from drillopt.fe.shape import gauss_points, shape_rows
 from drillopt.io.case import KINEMATICS, Case, Section
+from drillopt.io.schema import choice_problem
 
 #: Field values needed at each Gauss point: u', theta_x, theta_x', v', w', theta_y, theta_z,
 #: theta_y', theta_z'.
@@ -127,9 +128,10 @@ class NonlinearData:
 
 
 def check_kinematics(kinematics: str) -> str:
-    """Validate a kinematics name (clear error naming the field)."""
-    if kinematics not in KINEMATICS:
-        raise ValueError(f"kinematics: got {kinematics!r}, expected one of {KINEMATICS}")
+    """Validate a kinematics name (the message of every choice, naming the field)."""
+    problem = choice_problem("kinematics", kinematics, KINEMATICS)
+    if problem is not None:
+        raise ValueError(problem)
     return kinematics
 
 

@@ -13,6 +13,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
+from drillopt.io.schema import choice_problem
+
 
 @dataclass(frozen=True)
 class Material:
@@ -233,7 +235,8 @@ class Excitation:
     eccentricity: float = 0.0
 
 
-#: Kinematics of the full nonlinear forces (see drillopt.fe.nonlinear).
+#: Kinematics of the full nonlinear forces (see drillopt.fe.nonlinear), the one declaration of the
+#: choices: the case files, the dynamics options, the nonlinear forces and the command line use it.
 KINEMATICS = ("consistent", "seed")
 
 
@@ -260,10 +263,9 @@ class ModelOptions:
             problems.append(
                 f"model.nonlinear_forces: got {self.nonlinear_forces!r}, expected true or false"
             )
-        if self.kinematics not in KINEMATICS:
-            problems.append(
-                f"model.kinematics: got {self.kinematics!r}, expected one of {KINEMATICS}"
-            )
+        bad_kinematics = choice_problem("model.kinematics", self.kinematics, KINEMATICS)
+        if bad_kinematics is not None:
+            problems.append(bad_kinematics)
         if problems:
             raise ValueError("; ".join(problems))
 
