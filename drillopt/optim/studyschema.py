@@ -408,6 +408,19 @@ def check_sigma(
     section 8), so over an interval its minimum is at an end: for a constant sigma the two ends
     of the bit-force range suffice. For delta the bound on delta is max_sigma(w_0) / w_0,
     checked at the ends and on 65 points between them.
+
+    Parameters
+    ----------
+    ck : Checker
+        Collects the problem (on ``uncertainty.sigma`` or ``uncertainty.delta``).
+    unc : Uncertainty
+        The study's sigma or delta.
+    raw : mapping
+        The raw ``[uncertainty]`` table, for the value shown.
+    bf : Decision
+        The bit-force decision (N).
+    case : Case
+        The study's case (its support ]w_1, w_2[).
     """
     w1, w2 = case.hook_load.minimum, case.hook_load.maximum
     ends = np.array([bf.lower, bf.upper])
@@ -449,7 +462,22 @@ def check_critical(
     critical_bit_force: Callable[[float], float],
     dec: Mapping[str, Any],
 ) -> None:
-    """The bit-force upper bound below min f_c,cr(U_i) over the flow bounds (and midpoint)."""
+    """Check the largest bit force below min f_c,cr(U_i) over the flow bounds and midpoint.
+
+    Parameters
+    ----------
+    ck : Checker
+        Collects the problem, reported on the bound that gives the largest bit force
+        (``decision.bit_force.upper`` or ``decision.hook_load.lower``).
+    bf, flow : Decision
+        The bit-force and flow decisions (SI).
+    case : Case
+        The study's case (its w_2 for a hook-load decision).
+    critical_bit_force : callable
+        f_c,cr(U_i) in N of the inlet velocity in m/s.
+    dec : mapping
+        The raw ``[decision]`` table, for the value shown.
+    """
     if bf.given_as == "hook_load":
         path, raw = "decision.hook_load.lower", dec["hook_load"]["lower"]
     else:
