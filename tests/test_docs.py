@@ -73,8 +73,10 @@ def test_optimization_sections_cited_by_name_exist():
     headings = set(re.findall(r"^##+ (.+?)\s*$", (DOCS / "optimization.md").read_text(), re.M))
     cited = set()
     for p in _sources():
-        # a citation may run over a line break of a comment or docstring
-        text = re.sub(r"\s*\n\s*(?:#:?\s*)?", " ", p.read_text())
+        # a citation may run over a line break of a comment, a docstring or implicitly
+        # concatenated string literals
+        text = re.sub(r"""(['"])\s*\n\s*\1""", "", p.read_text())
+        text = re.sub(r"\s*\n\s*(?:#:?\s*)?", " ", text)
         cited |= set(re.findall(r'docs/optimization\.md[,;]? "([^"]+)"', text))
         cited |= set(re.findall(r"docs/optimization\.md[,;]? '([^']+)'", text))
     assert cited, "the package cites sections of docs/optimization.md by name"

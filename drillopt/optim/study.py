@@ -92,7 +92,9 @@ class StudyError(SchemaError):
 
 @dataclass(frozen=True)
 class Decision:
-    """One decision variable of the optimisation (docs/optimization.md "Decision variables").
+    """One decision variable of the optimisation.
+
+    See docs/optimization.md "Decision variables and bounds".
 
     Attributes
     ----------
