@@ -33,7 +33,7 @@ from scipy.linalg import eigh_tridiagonal
 
 # docs/model.md section 8: alpha, beta of (w1, w2, w0, sigma); arithmetic only, so it also builds
 # the CasADi expressions differentiated here
-from drillopt.uq.laws import _alpha_beta
+from drillopt.uq.laws import alpha_beta_expressions
 
 
 @dataclass
@@ -66,7 +66,7 @@ class ScenarioSet:
 
 def _jacobi_entries(alpha, beta, n: int):
     """Diagonal and off-diagonal of the Jacobi matrix of the standardised Beta variable
-    (the closed form of :func:`drillopt.uq.laws._beta_gauss_standardised`)."""
+    (the closed form behind :meth:`drillopt.uq.laws.HookLoadBeta.gauss_nodes`)."""
     c = alpha + beta
     diag = []
     for k in range(n):
@@ -98,7 +98,7 @@ def _gauss_entry_function(w1: float, w2: float, n: int, delta: bool) -> ca.Funct
     s = ca.SX.sym("s")
     w0 = w2 - fc
     sigma = s * w0 if delta else s
-    alpha, beta = _alpha_beta(w1, w2, w0, sigma)
+    alpha, beta = alpha_beta_expressions(w1, w2, w0, sigma)
     diag, off = _jacobi_entries(alpha, beta, n)
     d = ca.vertcat(*diag)
     o = ca.vertcat(*off) if off else ca.SX(0, 1)
@@ -229,7 +229,7 @@ def sample_scenarios(
     fc = ca.SX.sym("f_c")
     w0s = w2 - fc
     sig_s = sigma if sigma is not None else delta * w0s
-    a_s, b_s = _alpha_beta(w1, w2, w0s, sig_s)
+    a_s, b_s = alpha_beta_expressions(w1, w2, w0s, sig_s)
     ab = ca.Function("ab", [fc], [a_s, b_s, ca.jacobian(a_s, fc), ca.jacobian(b_s, fc)])
     a, b, da, db = (float(v) for v in ab(bit_force))
     u = np.asarray(uniforms, float)

@@ -62,6 +62,7 @@ from scipy.linalg import eigh_tridiagonal
 
 __all__ = [
     "HookLoadBeta",
+    "alpha_beta_expressions",
     "beta_parameters",
     "max_sigma",
     "realisation_rng",
@@ -168,10 +169,11 @@ def beta_parameters(w1: float, w2: float, w0: float, sigma: float) -> tuple[floa
     _check_support(w1, w2, w0)
     if not sigma > 0.0:
         raise ValueError(f"sigma: got {sigma:.9g} N, expected > 0 ({_REF})")
-    return _alpha_beta(w1, w2, w0, sigma)
+    return alpha_beta_expressions(w1, w2, w0, sigma)
 
 
-def _alpha_beta(w1: float, w2: float, w0: float, sigma: float) -> tuple[float, float]:
+def alpha_beta_expressions(w1: float, w2: float, w0: float, sigma: float) -> tuple[float, float]:
+    """:func:`beta_parameters` unchecked and arithmetic only (it also builds CasADi expressions)."""
     # docs/model.md section 8, seed eqs. 24-37; 1 - x is formed as (w2 - w0) / (w2 - w1), and
     # 1/x - 1 = (1 - x) / x = (w2 - w0) / (w0 - w1).
     span = w2 - w1
@@ -261,7 +263,7 @@ class HookLoadBeta:
         _check_support(w1, w2, w0)
         if not sigma > 0.0:
             raise ValueError(f"sigma: got {sigma:.9g} N, expected > 0 ({_REF})")
-        alpha, beta = _alpha_beta(w1, w2, w0, sigma)
+        alpha, beta = alpha_beta_expressions(w1, w2, w0, sigma)
         if not (alpha > 2.0 and beta > 2.0):
             smax = _max_sigma(w1, w2, w0)
             raise ValueError(
@@ -368,12 +370,12 @@ class HookLoadBeta:
     @property
     def alpha(self) -> float:
         """alpha = (1 - x) / delta_X^2 - x (docs/model.md section 8, seed eqs. 24-37); > 2."""
-        return _alpha_beta(self.w1, self.w2, self.w0, self.sigma)[0]
+        return alpha_beta_expressions(self.w1, self.w2, self.w0, self.sigma)[0]
 
     @property
     def beta(self) -> float:
         """beta = alpha (1/x - 1) (docs/model.md section 8, seed eqs. 24-37); > 2."""
-        return _alpha_beta(self.w1, self.w2, self.w0, self.sigma)[1]
+        return alpha_beta_expressions(self.w1, self.w2, self.w0, self.sigma)[1]
 
     @property
     def mean(self) -> float:
@@ -393,7 +395,7 @@ class HookLoadBeta:
     @property
     def scipy(self) -> Any:
         """The frozen ``scipy.stats.beta(alpha, beta, loc=w1, scale=w2 - w1)`` law of W_0."""
-        a, b = _alpha_beta(self.w1, self.w2, self.w0, self.sigma)
+        a, b = alpha_beta_expressions(self.w1, self.w2, self.w0, self.sigma)
         from scipy import stats  # imported here: scipy.stats costs 0.3 s of import
 
         return stats.beta(a, b, loc=self.w1, scale=self.w2 - self.w1)
@@ -469,7 +471,7 @@ class HookLoadBeta:
                 "(np.random.default_rng(seed), or realisation_rng(seed, index) for the stream "
                 "of one realisation)"
             )
-        a, b = _alpha_beta(self.w1, self.w2, self.w0, self.sigma)
+        a, b = alpha_beta_expressions(self.w1, self.w2, self.w0, self.sigma)
         x = rng.beta(a, b, size=size)
         # W_0 = w1 (1 - X) + w2 X, docs/model.md section 8 (seed eqs. 24-37)
         return _as_output(np.asarray(self.w1 + (self.w2 - self.w1) * x))
@@ -496,7 +498,7 @@ class HookLoadBeta:
         if isinstance(indices, numbers.Integral) and not isinstance(indices, bool):
             indices = range(_nonneg_int("indices", indices))
         idx = [_nonneg_int("index", k) for k in np.asarray(list(indices)).ravel().tolist()]
-        a, b = _alpha_beta(self.w1, self.w2, self.w0, self.sigma)
+        a, b = alpha_beta_expressions(self.w1, self.w2, self.w0, self.sigma)
         x = np.array([realisation_rng(seed, k).beta(a, b) for k in idx], dtype=float)
         return self.w1 + (self.w2 - self.w1) * x
 
