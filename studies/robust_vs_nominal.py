@@ -38,7 +38,7 @@ def main(argv=None) -> int:
 
     from drillopt.cli.common import json_clean, load_study_arg
     from drillopt.cli.compare import compare_table
-    from drillopt.optim.formulation import exact_report
+    from drillopt.optim.formulation import Formulation
     from drillopt.optim.plots import write_figures
     from drillopt.optim.problem import ScenarioEvaluator
     from drillopt.optim.run import compare, optimize
@@ -79,7 +79,8 @@ def main(argv=None) -> int:
     log("robust optimum with the window doubled...")
     ev2 = ScenarioEvaluator.from_study(longer, nominal=False)
     z = cmp["robust"]["solve"]["z"]
-    r2 = exact_report(ev2.evaluate(z, derivatives=False), tuple(study.enabled_limits()))
+    form2 = Formulation.from_study(longer, ev2.rule(float(z[0])).weights.size)
+    r2 = form2.report(ev2.evaluate(z, derivatives=False))
     r1 = cmp["robust"]["in_sample"]
     cmp["window_check"] = {
         "window": [t_a, t_b],

@@ -8,10 +8,11 @@
    common random numbers; sigma and delta given), and the rules against
    :class:`drillopt.uq.laws.HookLoadBeta`.
 3. The chain rule of :class:`drillopt.optim.problem.ScenarioEvaluator` through the Beta
-   scenarios (robust Gauss, sample rule, nominal), the weights' gradients, the limit gradients
-   and the gradients of :class:`drillopt.optim.formulation.Formulation` (objective with a risk
-   weight, expectation, CVaR, chance and deterministic rows).
-4. :class:`drillopt.optim.problem.CriticalBitForce` against exact eigen-solves, and its
+   scenarios (robust Gauss, sample rule, nominal), the weights' gradients, the arrays of every
+   registered limit kind (:mod:`drillopt.optim.limits`) and the gradients of
+   :class:`drillopt.optim.formulation.Formulation` (objective with a risk weight, and the rows
+   of every pair of limit kind and risk measure of :mod:`drillopt.optim.risk`).
+4. :class:`drillopt.reduced.critical.CriticalBitForce` against exact eigen-solves, and its
    derivative.
 5. The smooth max/min are upper bounds of the exact ones, by at most tau log N.
 
@@ -66,7 +67,13 @@ from drillopt.dynamics.system import DynamicsOptions, reduced_system
 from drillopt.fe.fluid import fluid_state
 from drillopt.io.casefile import load_case
 from drillopt.optim.formulation import Formulation
-from drillopt.optim.problem import ScenarioEvaluator
+from drillopt.optim.limits import LIMIT_KINDS
+from drillopt.optim.problem import (
+    CRITICAL_FLOW_MARGIN,
+    ScenarioEvaluator,
+    study_critical_bit_force,
+    study_model,
+)
 from drillopt.optim.quantities import (
     QUANTITIES,
     SMOOTH,
@@ -74,6 +81,7 @@ from drillopt.optim.quantities import (
     jacobian_function,
     quantity_function,
 )
+from drillopt.optim.risk import RISK_MEASURES
 from drillopt.optim.rules import common_uniforms, gauss_scenarios, sample_scenarios
 from drillopt.optim.study import Limit
 from drillopt.optim.studyfile import load_study
@@ -505,7 +513,6 @@ def test_common_uniforms_are_fixed():
 # 3. The evaluator's chain rule, the limits and the formulation
 # ------------------------------------------------------------------------------------------------
 
-LIMIT_NAMES = ("stick_slip", "buckling", "hole_cleaning", "pump")
 #: FD scales of z = (f_c, U_in, Omega): the 10 kN step keeps every Gauss node (80 kN + 9.3 kN)
 #: below f_c,cr
 Z_SCALE = (1e4, 1.0, 1.0)
@@ -553,16 +560,33 @@ def short_study(rule: str, sigma: str | None = None):
     return study
 
 
+def every_pair(ev) -> dict:
+    """The pairs of limit and risk measure that FORMULATIONS leave out (stick-slip chance,
+    buckling expectation, hole-cleaning chance), so that every pair of the registries is
+    checked. The chance levels are the limits' weighted means at ``ev``, so that the
+    scenarios lie inside the logistic's active range (width 0.02 max)."""
+    ss = float(ev.weights @ ev.limit("stick_slip").value)
+    hc = float(ev.weights @ ev.limit("hole_cleaning").value)
+    return dict(
+        limits=(
+            Limit("stick_slip", True, "chance", ss, eps=0.3, smoothing=TAU_W),
+            Limit("buckling", True, "expectation", 1.0, smoothing=TAU_F),
+            Limit("hole_cleaning", True, "chance", hc, eps=0.3),
+        ),
+        risk_weight=0.0,
+    )
+
+
 def interior_aux(form: Formulation, ev) -> np.ndarray:
     """Aux values with every u_k > 0: at aux_start (t = VaR, u_k = (g_k - t)+) the beta = 0.9
     CVaR of 3 scenarios has t = max g_k and u = 0, so the CVaR row would not depend on z at all
     and its gradient u . dw / ((1 - beta) max) would be checked only as 0 = 0."""
     aux = form.aux_start(ev)
-    for lim in form.limits:
-        sl = form.aux_layout().get(lim.name)
-        if sl is None:
+    for term in form.terms:
+        sl = term.aux
+        if sl.stop == sl.start:
             continue
-        g = ev.limit_values(lim.name)
+        g = ev.limit(term.kind).value
         t = g.min() - 0.5 * (g.max() - g.min()) - 0.01 * np.abs(g).max()
         aux[sl.start] = t
         aux[sl.start + 1 : sl.stop] = g - t
@@ -573,8 +597,8 @@ def interior_aux(form: Formulation, ev) -> np.ndarray:
 def _outputs(ev, forms: dict, aux: dict) -> dict[str, np.ndarray]:
     out = {n: ev.values[n] for n in SMOOTH}
     out["weights"] = ev.weights
-    for name in LIMIT_NAMES:
-        out[f"limit:{name}"] = ev.limit_values(name)
+    for name, kind in LIMIT_KINDS.items():
+        out[f"limit:{name}"] = ev.limit(kind).value
     for label, form in forms.items():
         out[f"objective:{label}"] = np.array([form.objective(ev)[0]])
         for row in form.rows(ev, aux[label]):
@@ -585,8 +609,8 @@ def _outputs(ev, forms: dict, aux: dict) -> dict[str, np.ndarray]:
 def _gradients(ev, forms: dict, aux: dict) -> dict[str, np.ndarray]:
     out = {n: ev.gradients[n] for n in SMOOTH}
     out["weights"] = ev.weight_gradients()
-    for name in LIMIT_NAMES:
-        out[f"limit:{name}"] = ev.limit_gradients(name)
+    for name, kind in LIMIT_KINDS.items():
+        out[f"limit:{name}"] = ev.limit(kind).gradient
     for label, form in forms.items():
         out[f"objective:{label}"] = form.objective(ev)[1][None, :]
         for row in form.rows(ev, aux[label]):
@@ -613,6 +637,14 @@ def evaluator_study(request, scenario):
     e0 = ev.evaluate(z0, derivatives=True)
     K = e0.weights.size
     forms = {k: Formulation(n_scenarios=K, **v) for k, v in FORMULATIONS.items()}
+    forms["every_pair"] = Formulation(n_scenarios=K, **every_pair(e0))
+    pairs = {(t.kind.name, t.measure.name) for f in forms.values() for t in f.terms}
+    assert pairs == {
+        (k.name, m.name)
+        for k in LIMIT_KINDS.values()
+        for m in RISK_MEASURES.values()
+        if m.deterministic == k.deterministic
+    }
     aux = {k: interior_aux(f, e0) for k, f in forms.items()}
     grads = _gradients(e0, forms, aux)
 
@@ -679,10 +711,21 @@ def _group(name: str) -> str:
     return "formulation"
 
 
+#: the flow derivative of a chance row on the hole cleaning: the logistic (width 0.02 max)
+#: multiplies the curvature of the concentration in U_in (c moves by about 0.66 c per m/s, 33
+#: widths of the logistic): measured truncation constants 73 .. 88 (the buckling expectation
+#: row's: 7e-4), so that its model's minimum is 1.3e-8 .. 1.5e-8 (errors within 1.0 times the
+#: model, best 4.2e-9 .. 4.9e-9; the buckling expectation row's minimum: 6.9e-10, Gauss)
+CHANCE_FLOW_RESOLUTION = 5e-8
+
+
 def _resolution(name: str, j: int) -> float:
     """Z_RESOLUTION, except for the flow derivative of the outputs that depend on the flow
-    through Q, f_c,cr or the pump pressure (buckling, hole cleaning, pump): 1e-8."""
+    through Q, f_c,cr or the pump pressure (buckling, hole cleaning, pump): 1e-8, and
+    CHANCE_FLOW_RESOLUTION for a hole-cleaning chance row."""
     dynamic_only = name in SMOOTH or name.startswith("objective:") or "stick_slip" in name
+    if j == 1 and name.endswith("hole_cleaning:chance"):
+        return CHANCE_FLOW_RESOLUTION
     return 1e-8 if j == 1 and not dynamic_only else Z_RESOLUTION[j]
 
 
@@ -825,6 +868,42 @@ def test_evaluator_critical_bit_force_is_the_fit(evaluator_study, critical):
     assert es.e0.critical_bit_force_grad == pytest.approx(critical.crit.derivative(u), rel=1e-12)
 
 
+class _LoadedStudy:
+    """A study whose loading built the model and the critical bit force (``study.model``,
+    ``study.critical_bit_force``); every other attribute is the wrapped study's."""
+
+    def __init__(self, study, model, critical_bit_force) -> None:
+        self._study = study
+        self.model = model
+        self.critical_bit_force = critical_bit_force
+
+    def __getattr__(self, name):
+        return getattr(self._study, name)
+
+
+def test_evaluation_shares_the_model_and_critical_force_of_the_study(model):
+    """The evaluator and the out-of-sample check use the study's model and f_c,cr when its
+    loading built them (one model, one fit for validation and evaluation), and otherwise build
+    the same fit: over [0, 1.05 U_max], bit for bit."""
+    study = short_study("gauss")
+    u_max = study.inlet_velocity.upper * CRITICAL_FLOW_MARGIN
+    crit = CriticalBitForce(model, u_max)
+    loaded = _LoadedStudy(study, model, crit)
+    assert study_model(loaded) is model
+    assert study_critical_bit_force(loaded) is crit
+    ev = ScenarioEvaluator.from_study(loaded, nominal=True, compiler=None)
+    assert ev.model is model and ev.crit is crit
+    e = ev.evaluate(study.start_point(), derivatives=False)
+    assert e.critical_bit_force == crit(float(study.start_point()[1]))
+    # a plain function as the study's critical bit force has no derivative: the fit is built
+    assert study_critical_bit_force(_LoadedStudy(study, model, crit.__call__), model) is not crit
+    bare = _LoadedStudy(study, None, None)
+    own = study_critical_bit_force(bare, model)
+    assert own is not crit
+    np.testing.assert_array_equal(own.coef, crit.coef)
+    assert study_model(bare) is not model
+
+
 # ------------------------------------------------------------------------------------------------
 # 5. The smooth max and min are upper bounds within tau log N
 # ------------------------------------------------------------------------------------------------
@@ -876,7 +955,7 @@ def test_smooth_max_bound_on_evaluator_scenarios(evaluator_study):
     sev = (v["severity_smooth"] - v["severity"]) * omega / (TAU_W * math.log(n))
     wob = (v["wob_max_smooth"] - v["wob_max"]) / (TAU_F * math.log(n))
     assert np.all(sev <= 1 + 1e-12) and np.all(wob <= 1 + 1e-12), (sev, wob)
-    np.testing.assert_array_equal(es.e0.limit_values("stick_slip", exact=True), v["severity"])
+    np.testing.assert_array_equal(es.e0.limit("stick_slip").exact, v["severity"])
     np.testing.assert_array_equal(
-        es.e0.limit_values("buckling", exact=True), v["wob_max"] / es.e0.critical_bit_force
+        es.e0.limit("buckling").exact, v["wob_max"] / es.e0.critical_bit_force
     )

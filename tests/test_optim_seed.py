@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillopt.optim.formulation import exact_report
+from drillopt.optim.formulation import Formulation
 from drillopt.optim.problem import ScenarioEvaluator
 from drillopt.optim.run import grid_verification, optimize
 from drillopt.optim.studyfile import load_study
@@ -91,6 +91,7 @@ def test_robust_is_more_cautious_than_nominal(study, evaluator, solutions):
     rob = solutions["ipopt"]
     assert nom.success, nom.status
     assert rob.z[0] < nom.z[0]
-    on_robust = exact_report(evaluator.evaluate(nom.z, derivatives=False), study.enabled_limits())
+    form = Formulation.from_study(study, evaluator.rule(float(nom.z[0])).weights.size)
+    on_robust = form.report(evaluator.evaluate(nom.z, derivatives=False))
     # the nominal setpoint breaks the robust buckling limit, or it would be the robust optimum
     assert not on_robust["limits"]["buckling"]["satisfied"]

@@ -31,13 +31,33 @@ import pytest
 from scipy.optimize import brentq
 
 from drillopt.io.casefile import load_case
-from drillopt.optim.formulation import ROP_SCALE, Formulation
+from drillopt.optim.formulation import ROP_SCALE, Formulation, pair
 from drillopt.optim.ipopt import FEASIBILITY_TOL, SolveResult, solve_ipopt
-from drillopt.optim.problem import CHANCE_WIDTH, Evaluation
+from drillopt.optim.limits import (
+    BUCKLING,
+    HOLE_CLEANING,
+    LIMIT_KINDS,
+    PUMP,
+    STICK_SLIP,
+    LimitKind,
+    limit_kind,
+    register_limit,
+)
+from drillopt.optim.problem import Evaluation
 from drillopt.optim.quantities import QUANTITIES
+from drillopt.optim.risk import (
+    CHANCE,
+    CHANCE_WIDTH,
+    CVAR,
+    DETERMINISTIC,
+    EXPECTATION,
+    RISK_MEASURES,
+    register_risk_measure,
+    risk_measure,
+)
 from drillopt.optim.rules import ScenarioSet
 from drillopt.optim.scp import solve_scp
-from drillopt.optim.study import Limit
+from drillopt.optim.study import LIMIT_DEFAULTS, LIMITS, Limit
 
 RPM = 2.0 * math.pi / 60.0  # rad/s
 #: bounds of z = (f_c N, U_in m/s, Omega rad/s): the defaults of docs/optimization.md
@@ -467,3 +487,116 @@ def test_scp_without_a_subproblem_solver_fails(monkeypatch: pytest.MonkeyPatch) 
     assert not res.success
     assert res.status.startswith("subproblem_failed: ")
     assert res.best_feasible_z is None  # the start is infeasible and nothing else was evaluated
+
+
+# -- the registries of limits and risk measures -----------------------------------------------
+def test_registries_hold_every_limit_and_form_of_a_study() -> None:
+    assert set(LIMIT_KINDS) == set(LIMITS)
+    assert {form for _, form, _ in LIMIT_DEFAULTS.values()} <= set(RISK_MEASURES)
+    assert set(RISK_MEASURES) == {"expectation", "cvar", "chance", "deterministic"}
+    # the pump is the deterministic limit, and only the deterministic measure serves it
+    assert [k.name for k in LIMIT_KINDS.values() if k.deterministic] == ["pump"]
+    assert [m for m in RISK_MEASURES.values() if m.deterministic] == [DETERMINISTIC]
+    for kind in LIMIT_KINDS.values():
+        assert kind.description and kind.unit
+
+
+def test_registries_refuse_duplicates_and_name_what_they_hold() -> None:
+    with pytest.raises(ValueError, match="stick_slip"):
+        register_limit(STICK_SLIP)
+    with pytest.raises(ValueError, match="cvar"):
+        register_risk_measure(CVAR)
+    with pytest.raises(KeyError, match="stick_slip, buckling, hole_cleaning, pump"):
+        limit_kind("torque")
+    with pytest.raises(KeyError, match="expectation, cvar, chance, deterministic"):
+        risk_measure("var")
+
+
+def test_pair_follows_the_registries() -> None:
+    assert pair(Limit("buckling", True, "chance", 1.0, eps=0.1)) == (BUCKLING, CHANCE)
+    assert pair(Limit("hole_cleaning", True, "expectation", 0.04)) == (HOLE_CLEANING, EXPECTATION)
+    # a deterministic kind takes the deterministic measure, whatever the form says
+    assert pair(Limit("pump", True, "cvar", 20e6, beta=0.9)) == (PUMP, DETERMINISTIC)
+    with pytest.raises(ValueError, match="varies with the scenario"):
+        pair(Limit("stick_slip", True, "deterministic", 0.5))
+
+
+#: every limit kind, each with a form (every pair is checked against FD in test_optim_gradients)
+ALL_LIMITS = (
+    Limit("stick_slip", True, "chance", 0.35, eps=0.2),
+    Limit("buckling", True, "cvar", 0.5, beta=0.9),
+    Limit("hole_cleaning", True, "cvar", 0.01, beta=0.8),
+    Limit("pump", True, "deterministic", 2e6),
+)
+
+
+def test_each_limit_is_computed_once_per_evaluation(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[str] = []
+    evaluate = LimitKind.evaluate
+
+    def counted(self, ev):
+        calls.append(self.name)
+        return evaluate(self, ev)
+
+    monkeypatch.setattr(LimitKind, "evaluate", counted)
+    form = Formulation(limits=ALL_LIMITS, risk_weight=0.0, n_scenarios=5)
+    ev = QuadraticSurrogate((0.4, 0.6, 0.3)).evaluate(Z_START)
+    aux = form.aux_start(ev)
+    form.rows(ev, aux)
+    form.report(ev)
+    form.rows(ev, aux)
+    assert sorted(calls) == sorted(lim.name for lim in ALL_LIMITS)
+    assert ev.limit("buckling") is ev.limit(BUCKLING)
+
+
+def test_aux_layout_and_hard_rows() -> None:
+    """The terms' aux slices tile the aux vector (t free, u_k >= 0 for each CVaR); the hard rows
+    are exactly the CVaR excess rows and can always be met through the aux alone."""
+    form = Formulation(limits=ALL_LIMITS, risk_weight=0.0, n_scenarios=5)
+    sizes = [t.aux.stop - t.aux.start for t in form.terms]
+    assert sizes == [0, 6, 6, 0] and form.n_aux == 12
+    assert [t.aux.start for t in form.terms] == [0, 0, 6, 12]
+    lo = form.aux_lower()
+    assert np.all(lo[[0, 6]] == -np.inf) and np.all(lo[[*range(1, 6), *range(7, 12)]] == 0)
+    ev = QuadraticSurrogate((0.4, 0.6, 0.3)).evaluate(Z_START)
+    aux = np.zeros(form.n_aux)
+    for t in form.terms[1:3]:
+        g = ev.limit(t.kind).value
+        aux[t.aux.start + 1 : t.aux.stop] = g + 1.0  # u_k = g_k - t + 1 with t = 0
+    rows = form.rows(ev, aux)
+    hard = [r.name for r in rows if r.hard]
+    assert hard == [f"{n}:cvar_excess_{k}" for n in ("buckling", "hole_cleaning") for k in range(5)]
+    assert all(r.value < 0 for r in rows if r.hard)
+    assert [r.name for r in rows if not r.hard] == [
+        "stick_slip:chance",
+        "buckling:cvar",
+        "hole_cleaning:cvar",
+        "pump:deterministic",
+    ]
+    for r in rows:
+        assert r.grad_z.shape == (3,) and r.grad_aux.shape == (form.n_aux,)
+
+
+def test_report_measures_by_hand() -> None:
+    """The exact measures of the report against hand values on the surrogate: the buckling
+    CVaR_0.9 of (f_c - dW) / f_cr is (f_c + 3 kN) / f_cr (see CVAR_09_MINUS_DW), and at aux_start
+    the CVaR row holds that exact CVaR; the chance measure is the weight of the scenarios above
+    the level, its bound eps; the pump's is c_p U^2."""
+    form = Formulation(limits=ALL_LIMITS, risk_weight=0.0, n_scenarios=5)
+    q = QuadraticSurrogate((0.4, 0.6, 0.3), sev_0=0.22)
+    ev = q.evaluate(Z_START)
+    rep = form.report(ev)["limits"]
+    expected = (Z_START[0] + CVAR_09_MINUS_DW) / CRITICAL_BIT_FORCE
+    assert rep["buckling"]["measure"] == pytest.approx(expected, rel=1e-14)
+    assert rep["buckling"]["form"] == "cvar" and rep["buckling"]["bound"] == 0.5
+    rows = {r.name: r for r in form.rows(ev, form.aux_start(ev))}
+    assert rows["buckling:cvar"].value == pytest.approx((expected - 0.5) / 0.5, rel=1e-14)
+    sev = q.sev_0 + q.DELTA + q.sev_slope @ ((Z_START - LOWER) / SPAN)
+    assert np.sum(sev > 0.35) == 2  # the level splits the scenarios
+    assert rep["stick_slip"]["measure"] == float(WEIGHTS @ (sev > 0.35))
+    assert rep["stick_slip"]["bound"] == 0.2
+    assert rep["stick_slip"]["expectation"] == pytest.approx(WEIGHTS @ sev, rel=1e-15)
+    assert rep["pump"]["measure"] == 1e6 * Z_START[1] ** 2
+    assert rep["pump"]["form"] == "deterministic"
+    # f_c = 110 kN at the start: 0.565 > 0.5; 1e6 1.75^2 Pa > 2 MPa
+    assert not rep["buckling"]["satisfied"] and not rep["pump"]["satisfied"]

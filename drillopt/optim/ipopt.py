@@ -1,11 +1,12 @@
 """Solver 1: Ipopt through CasADi ``nlpsol`` (docs/optimization.md "Solvers").
 
-The NLP is x = (s, aux): s in [0, 1]^3 the scaled decision, aux the CVaR variables of
-:class:`~drillopt.optim.formulation.Formulation`; minimise its objective subject to its rows
-<= 0. The scenario simulations and their AD Jacobians are NumPy-side calls of compiled CasADi
-Functions (:class:`~drillopt.optim.problem.ScenarioEvaluator`), wrapped as a CasADi ``Callback``
-whose Jacobian is another ``Callback``; Ipopt runs with a limited-memory Hessian (only first
-derivatives exist), from the study's start point (or a given warm start).
+The NLP is x = (s, aux): s in [0, 1]^3 the scaled decision, aux the auxiliary variables of the
+risk measures of :class:`~drillopt.optim.formulation.Formulation` (the CVaR's); minimise its
+objective subject to its rows <= 0. The scenario simulations and their AD Jacobians are
+NumPy-side calls of compiled CasADi Functions (:class:`~drillopt.optim.problem.ScenarioEvaluator`),
+wrapped as a CasADi ``Callback`` whose Jacobian is another ``Callback``; Ipopt runs with a
+limited-memory Hessian (only first derivatives exist), from the study's start point (or a given
+warm start).
 
 The result keeps Ipopt's return status, iterations and timing; a solve that does not end with
 "Solve_Succeeded" (or "Solved_To_Acceptable_Level") is reported as failed, with the best feasible
@@ -20,8 +21,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from drillopt.optim.formulation import Formulation, exact_report
-from drillopt.optim.problem import Evaluation, ScenarioEvaluator
+from drillopt.optim.formulation import Formulation
+from drillopt.optim.problem import ScenarioEvaluator
+from drillopt.optim.risk import Row
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: a row counts as satisfied for the best-feasible bookkeeping below this value
@@ -74,29 +76,28 @@ class _Problem:
         self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
         self.span = self.upper - self.lower
         self.best: tuple[float, np.ndarray] | None = None
-        self.history: list[dict] = []
 
     def z_of(self, x: np.ndarray) -> np.ndarray:
         s = np.clip(x[:3], 0.0, 1.0)  # Ipopt may step a hair outside its bounds
         return self.lower + s * self.span
 
-    def evaluate(self, x: np.ndarray) -> tuple[Evaluation, float, np.ndarray, list]:
+    def evaluate(self, x: np.ndarray) -> tuple[float, np.ndarray, list[Row]]:
         z = self.z_of(x)
         e = self.ev.evaluate(z, derivatives=True)
         f, gf = self.form.objective(e)
         rows = self.form.rows(e, x[3:])
         g = np.array([r.value for r in rows])
-        if self.best is None or ((g.size == 0 or g.max() <= FEASIBILITY_TOL) and f < self.best[0]):
-            if g.size == 0 or g.max() <= FEASIBILITY_TOL:
-                self.best = (f, z.copy())
-        return e, f, gf, rows
+        feasible = g.size == 0 or g.max() <= FEASIBILITY_TOL
+        if feasible and (self.best is None or f < self.best[0]):
+            self.best = (f, z.copy())
+        return f, gf, rows
 
     def fg(self, x):
-        _, f, _, rows = self.evaluate(x)
+        f, _, rows = self.evaluate(x)
         return f, np.array([r.value for r in rows])
 
     def jac(self, x):
-        _, _, gf, rows = self.evaluate(x)
+        _, gf, rows = self.evaluate(x)
         n = x.size
         Jf = np.zeros((1, n))
         Jf[0, :3] = gf * self.span
@@ -218,7 +219,7 @@ def solve_ipopt(
     z = prob.z_of(x)
     ev = evaluator.evaluate(z, derivatives=True)
     success = status in SUCCESS
-    rep = exact_report(ev, form.limits)
+    rep = form.report(ev)
     for it in stats.get("iterations", {}).get("obj", []):
         history.append({"objective": float(it)})
     best = prob.best

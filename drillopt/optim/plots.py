@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from drillopt.optim.limits import BUCKLING, STICK_SLIP
+
 
 def _fig(w=7.0, h=4.0):
     from matplotlib.figure import Figure
@@ -110,10 +112,30 @@ def plot_convergence(cmp: dict, path: str | os.PathLike) -> Path:
 
 
 def write_figures(cmp: dict, directory: str | os.PathLike, study) -> list[Path]:
+    """The figures of a comparison in ``directory`` (created if needed).
+
+    Parameters
+    ----------
+    cmp : dict
+        The plain data of :func:`drillopt.optim.run.compare`.
+    directory : str or os.PathLike
+        Where to write ``histograms.png``, ``convergence.png`` and, with a verification grid,
+        ``map.png``.
+    study : drillopt.optim.study.Study
+        The study (its stick-slip and buckling levels draw the map's limit contours).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
-    lim = {lm.name: lm for lm in study.limits}
     out = [plot_histograms(cmp, d / "histograms.png"), plot_convergence(cmp, d / "convergence.png")]
     if "verification" in cmp:
-        out.append(plot_map(cmp, d / "map.png", lim["stick_slip"].max, lim["buckling"].max))
+        ss, bk = study.limit(STICK_SLIP.name).max, study.limit(BUCKLING.name).max
+        out.append(plot_map(cmp, d / "map.png", ss, bk))
     return out
+
+
+__all__ = ["plot_convergence", "plot_histograms", "plot_map", "write_figures"]

@@ -8,28 +8,23 @@ the scenarios (CasADi ``map``, one call per evaluation; :mod:`drillopt.optim.qua
 returns an :class:`Evaluation`: per-scenario values and their gradients w.r.t. z, by the chain
 rule through p_k = (f_c, U_in, Omega, dW_k(f_c)), and the weights with their gradients.
 
-The per-scenario limit quantities g_k (docs/optimization.md "Limits"):
+The per-scenario limit quantities g_k and the risk measures that constrain them are the
+registries of :mod:`drillopt.optim.limits` and :mod:`drillopt.optim.risk`; an evaluation
+computes each limit's arrays once (:meth:`Evaluation.limit`).
 
-- stick_slip: the smooth severity (the exact one is reported beside it);
-- buckling: WOBmax_k / f_c,cr(U_in), with the model's critical bit force as a function of the
-  flow (:class:`CriticalBitForce`: f_c,cr is a smooth function of U_in^2, fitted by a polynomial
-  of degree 3 in U_in^2 through 7 exact eigen-solves; the fit's error is reported);
-- hole_cleaning: the cuttings concentration ROP A_bit / (ROP A_bit + Q), A_bit = pi D_ch^2 / 4,
-  Q = U_in A_i (top section);
-- pump: the pump pressure p_cte(U_in) = c_p U_in^2 (docs/model.md section 4; every term of p_cte is
-  proportional to U_in^2, c_p from the model's fluid state at U_in = 1 m/s), deterministic.
-
-Forms: "expectation" sum_k w_k g_k <= max; "cvar" by Rockafellar-Uryasev,
-t + 1/(1 - beta) sum_k w_k u_k <= max with u_k >= g_k - t, u_k >= 0 (exact for the discrete
-law of the scenarios); "chance" P(g > max) <= eps, with the indicator smoothed by a logistic
-function of (g - max) / (0.02 max) for the solvers (the exact probability is reported).
+The model and the critical bit force f_c,cr(U_in) (:class:`CriticalBitForce`, fitted over
+[0, 1.05 U_max], U_max the upper flow bound) are the study's own when its loading built them
+(``study.model``, ``study.critical_bit_force``, shared with the study's validation), else built
+here (:func:`study_model`, :func:`study_critical_bit_force`).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,19 +32,45 @@ from drillopt.dynamics.compile import compiled
 from drillopt.dynamics.newmark import build_functions
 from drillopt.dynamics.system import reduced_system
 from drillopt.fe.fluid import fluid_state
-from drillopt.optim.quantities import QUANTITIES, Window, jacobian_function, quantity_function
+from drillopt.optim.limits import BUCKLING, STICK_SLIP, LimitArrays, LimitKind, limit_kind
+from drillopt.optim.quantities import (
+    QUANTITIES,
+    SMOOTH,
+    Window,
+    jacobian_function,
+    quantity_function,
+)
 from drillopt.optim.rules import ScenarioSet, nominal_scenarios, scenario_rule
 from drillopt.reduced.critical import CriticalBitForce
-from drillopt.reduced.model import build_model
+from drillopt.reduced.model import Model, build_model
 
-#: the per-scenario limit quantity of each limit (smooth for the solvers, exact for reports)
-LIMIT_QUANTITY = {
-    "stick_slip": ("severity_smooth", "severity"),
-    "buckling": ("wob_max_smooth", "wob_max"),
-    "hole_cleaning": ("rop", "rop"),
-}
-#: relative width of the logistic smoothing of a chance constraint's indicator
-CHANCE_WIDTH = 0.02
+if TYPE_CHECKING:
+    from drillopt.optim.study import Study
+
+#: the critical bit force is fitted over [0, CRITICAL_FLOW_MARGIN U_max], U_max the upper flow
+#: bound of the study
+CRITICAL_FLOW_MARGIN = 1.05
+
+
+def study_model(study: Study) -> Model:
+    """The reduced model of the study's case: ``study.model`` if its loading built it."""
+    model = getattr(study, "model", None)
+    return build_model(study.case) if model is None else model
+
+
+def study_critical_bit_force(study: Study, model: Model | None = None) -> CriticalBitForce:
+    """f_c,cr(U_in) over [0, 1.05 U_max]: ``study.critical_bit_force`` if its loading built it,
+    else fitted on ``model`` (by default :func:`study_model`).
+
+    A plain function given to the study's loading as its critical bit force (no derivative) is
+    not used: the fit is built.
+    """
+    crit = getattr(study, "critical_bit_force", None)
+    if isinstance(crit, CriticalBitForce):
+        return crit
+    if model is None:
+        model = study_model(study)
+    return CriticalBitForce(model, float(study.inlet_velocity.upper) * CRITICAL_FLOW_MARGIN)
 
 
 @dataclass
@@ -65,14 +86,16 @@ class Evaluation:
     values : dict
         name -> (K,) per-scenario values of :data:`QUANTITIES`.
     gradients : dict
-        name -> (K, 3) d value / d z for the smooth quantities (``rop``, ``severity_smooth``,
-        ``wob_max_smooth``), when derivatives were asked for.
+        name -> (K, 3) d value / d z for the smooth quantities (:data:`SMOOTH`), when
+        derivatives were asked for.
     critical_bit_force, critical_bit_force_grad : float
         f_c,cr(U_in) (N) and d f_c,cr / d U_in.
     flow_rate : float
         Q (m3/s).
     pump_pressure, pump_pressure_grad : float
         p_cte (Pa) and d p_cte / d U_in.
+    a_bit, a_inner : float
+        The hole's cross-section pi D_ch^2 / 4 and the top section's inner area (m2).
     wall_time_s : float
         Time of the evaluation.
     """
@@ -89,6 +112,9 @@ class Evaluation:
     a_bit: float
     a_inner: float
     wall_time_s: float = 0.0
+    _limits: dict[str, LimitArrays] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     @property
     def weights(self) -> np.ndarray:
@@ -100,61 +126,15 @@ class Evaluation:
         g[:, 0] = self.scenarios.d_weights
         return g
 
-    # -- per-scenario limit quantities g_k and their gradients ------------------------------
-    def limit_values(self, name: str, exact: bool = False) -> np.ndarray:
-        if name == "stick_slip":
-            return self.values["severity" if exact else "severity_smooth"]
-        if name == "buckling":
-            return self.values["wob_max" if exact else "wob_max_smooth"] / self.critical_bit_force
-        if name == "hole_cleaning":
-            r = self.values["rop"] * self.a_bit
-            return r / (r + self.flow_rate)
-        if name == "pump":
-            return np.full(self.weights.size, self.pump_pressure)
-        raise KeyError(f"limit: got {name!r}, expected stick_slip, buckling, hole_cleaning, pump")
-
-    def limit_gradients(self, name: str) -> np.ndarray:
-        """(K, 3) gradients of the smooth limit quantities w.r.t. z."""
-        if self.gradients is None:
-            raise ValueError("gradients: this evaluation was made without derivatives")
-        K = self.weights.size
-        if name == "stick_slip":
-            return self.gradients["severity_smooth"]
-        if name == "buckling":
-            w = self.values["wob_max_smooth"]
-            g = self.gradients["wob_max_smooth"] / self.critical_bit_force
-            g = g.copy()
-            g[:, 1] -= w * self.critical_bit_force_grad / self.critical_bit_force**2
-            return g
-        if name == "hole_cleaning":
-            rop = self.values["rop"]
-            a = self.a_bit
-            q = self.flow_rate
-            denom = (rop * a + q) ** 2
-            g = self.gradients["rop"] * (a * q / denom)[:, None]
-            g = g.copy()
-            g[:, 1] -= rop * a * self.a_inner / denom  # dQ/dU = A_i
-            return g
-        if name == "pump":
-            g = np.zeros((K, 3))
-            g[:, 1] = self.pump_pressure_grad
-            return g
-        raise KeyError(f"limit: got {name!r}, expected stick_slip, buckling, hole_cleaning, pump")
-
-    def expected_rop(self) -> float:
-        return float(self.weights @ self.values["rop"])
-
-    def to_dict(self) -> dict:
-        return {
-            "z": self.z.tolist(),
-            "deviations_n": self.scenarios.deviations.tolist(),
-            "weights": self.weights.tolist(),
-            "values": {k: v.tolist() for k, v in self.values.items()},
-            "critical_bit_force_n": self.critical_bit_force,
-            "flow_rate_m3_per_s": self.flow_rate,
-            "pump_pressure_pa": self.pump_pressure,
-            "expected_rop_m_per_s": self.expected_rop(),
-        }
+    def limit(self, kind: LimitKind | str) -> LimitArrays:
+        """The per-scenario arrays of a limit kind (or of the kind registered under a name),
+        computed once per evaluation (:mod:`drillopt.optim.limits`)."""
+        if isinstance(kind, str):
+            kind = limit_kind(kind)
+        arrays = self._limits.get(kind.name)
+        if arrays is None:
+            arrays = self._limits[kind.name] = kind.evaluate(self)
+        return arrays
 
 
 @dataclass
@@ -182,18 +162,32 @@ class ScenarioEvaluator:
     cache: dict = field(default_factory=dict)
 
     @classmethod
-    def from_study(cls, study, nominal: bool = False, compiler: str | None = "auto"):
+    def from_study(
+        cls, study: Study, nominal: bool = False, compiler: str | None = "auto"
+    ) -> ScenarioEvaluator:
+        """Build (or load from the code cache) the compiled Functions of a study's problem.
+
+        Parameters
+        ----------
+        study : drillopt.optim.study.Study
+            The study; its ``model`` and ``critical_bit_force``, when its loading built them,
+            are used as they are.
+        nominal : bool
+            The nominal problem (one scenario W_0 = w_0) instead of the study's rule.
+        compiler : str or None
+            The C compiler of :func:`drillopt.dynamics.compile.compiled` (None: CasADi's
+            virtual machine).
+        """
         t0 = time.perf_counter()
         case = study.case
-        model = build_model(case)
+        model = study_model(study)
         opts = study.dynamics_options()
         rs = reduced_system(case, model.reduced, opts)
         sym = build_functions(rs)
         t_a, t_b = study.window
         win = Window(t_a, t_b, opts.dt)
-        sm = {lim.name: lim for lim in study.limits}
-        tau_w = sm["stick_slip"].smoothing or 0.1
-        tau_f = sm["buckling"].smoothing or 100.0
+        tau_w = study.limit(STICK_SLIP.name).smoothing or STICK_SLIP.smoothing
+        tau_f = study.limit(BUCKLING.name).smoothing or BUCKLING.smoothing
         fun = quantity_function(rs, sym, win, tau_w, tau_f)
         jac = jacobian_function(fun)
         rule = (
@@ -205,7 +199,7 @@ class ScenarioEvaluator:
         K = rule(float(study.start_point()[0])).weights.size
         fun_c = compiled(fun.map(K), compiler).function
         jac_c = compiled(jac.map(K), compiler).function
-        crit = CriticalBitForce(model, float(study.inlet_velocity.upper) * 1.05)
+        crit = study_critical_bit_force(study, model)
         fl1 = fluid_state(case, model.fe.mesh, 1.0)
         return cls(
             study=study,
@@ -222,7 +216,7 @@ class ScenarioEvaluator:
             build_time_s=time.perf_counter() - t0,
         )
 
-    def evaluate(self, z, derivatives: bool = True) -> Evaluation:
+    def evaluate(self, z: Sequence[float], derivatives: bool = True) -> Evaluation:
         """The quantities at z = (f_c, U_in, Omega) (SI), with gradients if asked."""
         z = np.asarray(z, float).copy()
         key = (tuple(z.tolist()), bool(derivatives))
@@ -234,7 +228,7 @@ class ScenarioEvaluator:
         P = np.empty((4, K))
         P[:3] = z[:, None]
         P[3] = sc.deviations
-        grads = {n: np.empty((K, 3)) for n in ("rop", "severity_smooth", "wob_max_smooth")}
+        grads = {n: np.empty((K, 3)) for n in SMOOTH}
         idx = {n: QUANTITIES.index(n) for n in grads}
         if derivatives:
             q, dq = self.jac(P)
@@ -273,4 +267,10 @@ class ScenarioEvaluator:
         return ev
 
 
-__all__ = ["CHANCE_WIDTH", "Evaluation", "LIMIT_QUANTITY", "ScenarioEvaluator"]
+__all__ = [
+    "CRITICAL_FLOW_MARGIN",
+    "Evaluation",
+    "ScenarioEvaluator",
+    "study_critical_bit_force",
+    "study_model",
+]

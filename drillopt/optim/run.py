@@ -16,13 +16,21 @@ from __future__ import annotations
 
 import itertools
 import time
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from drillopt.optim.formulation import Formulation, exact_report
+from drillopt.optim.formulation import Formulation
 from drillopt.optim.ipopt import SolveResult, solve_ipopt
-from drillopt.optim.problem import ScenarioEvaluator
+from drillopt.optim.limits import BUCKLING, HOLE_CLEANING, PUMP, STICK_SLIP, cuttings_concentration
+from drillopt.optim.problem import ScenarioEvaluator, study_critical_bit_force, study_model
+from drillopt.optim.risk import EXPECTATION
+
+if TYPE_CHECKING:
+    from drillopt.io.case import Case
+    from drillopt.optim.study import Study
+    from drillopt.reduced.critical import CriticalBitForce
 
 SOLVERS = ("ipopt", "scp")
 
@@ -31,8 +39,22 @@ def _rpm(omega: float) -> float:
     return float(omega * 30.0 / np.pi)
 
 
-def setpoint_dict(z, case) -> dict[str, float]:
-    """A setpoint in SI and in the units a driller reads."""
+def setpoint_dict(z: Sequence[float], case: Case) -> dict[str, float]:
+    """A setpoint in SI and in the units a driller reads.
+
+    Parameters
+    ----------
+    z : sequence of float
+        (f_c N, U_in m/s, Omega rad/s).
+    case : drillopt.io.case.Case
+        The case (its hook-load support and top-section bore).
+
+    Returns
+    -------
+    dict
+        Bit force (N, kN, klbf), hook load (N), inlet velocity (m/s), flow (m3/s, L/min, gpm)
+        and rotary speed (rad/s, rpm).
+    """
     from drillopt.io.units import to_unit
 
     f_c, u, omega = (float(v) for v in z)
@@ -52,15 +74,40 @@ def setpoint_dict(z, case) -> dict[str, float]:
 
 
 def optimize(
-    study,
+    study: Study,
     nominal: bool = False,
     solver: str = "ipopt",
     evaluator: ScenarioEvaluator | None = None,
-    z_start=None,
+    z_start: Sequence[float] | None = None,
     compiler: str | None = "auto",
     verbose: bool = False,
 ) -> tuple[SolveResult, ScenarioEvaluator]:
-    """Solve the study's nominal or robust problem; returns the result and the evaluator."""
+    """Solve the study's nominal or robust problem.
+
+    Parameters
+    ----------
+    study : drillopt.optim.study.Study
+        The study.
+    nominal : bool
+        The nominal problem (W_0 = w_0) instead of the robust one.
+    solver : {"ipopt", "scp"}
+        The solver (docs/optimization.md "Solvers").
+    evaluator : ScenarioEvaluator, optional
+        The compiled problem, built from the study when not given.
+    z_start : sequence of float, optional
+        Start (N, m/s, rad/s); the study's start point by default.
+    compiler : str or None
+        C compiler of the Functions (None: CasADi's virtual machine).
+    verbose : bool
+        Solver output.
+
+    Returns
+    -------
+    result : SolveResult
+        The solve, its report with the setpoint and the problem's name.
+    evaluator : ScenarioEvaluator
+        The evaluator used (to evaluate more points with the same Functions).
+    """
     if solver not in SOLVERS:
         raise ValueError(f"solver: got {solver!r}, expected one of {SOLVERS}")
     if evaluator is None:
@@ -90,14 +137,40 @@ def _feasible(rep: dict) -> bool:
 
 
 def grid_verification(
-    study, evaluator: ScenarioEvaluator, z_opt, grid=None, slice_=None, progress=None
+    study: Study,
+    evaluator: ScenarioEvaluator,
+    z_opt: Sequence[float],
+    grid: Sequence[int] | None = None,
+    slice_: Sequence[int] | None = None,
+    progress: Callable[[int, int, float], None] | None = None,
 ) -> dict[str, Any]:
-    """Coarse 3-D grid and 2-D slice at the optimum's flow, with the same scenarios."""
+    """Coarse 3-D grid and 2-D slice at the optimum's flow, with the same scenarios.
+
+    Parameters
+    ----------
+    study : drillopt.optim.study.Study
+        The study (bounds, limits, verification settings).
+    evaluator : ScenarioEvaluator
+        The problem whose optimum is checked.
+    z_opt : sequence of float
+        The optimum (N, m/s, rad/s).
+    grid, slice_ : sequence of int, optional
+        Points per decision of the grid (3) and of the slice (bit force, rotary speed); the
+        study's by default.
+    progress : callable, optional
+        Called with (points done, points in all, seconds) after each point.
+
+    Returns
+    -------
+    dict
+        Plain data: the optimum's E[ROP] and feasibility, the grid's best feasible point, the
+        points that beat the optimum, the slice's E[ROP], limit measures and feasibility.
+    """
     lo, hi = study.bounds()
     grid = study.verification.grid if grid is None else grid
     slice_ = study.verification.slice if slice_ is None else slice_
-    form_limits = tuple(study.enabled_limits())
-    opt_rep = exact_report(evaluator.evaluate(z_opt, derivatives=False), form_limits)
+    form = Formulation.from_study(study, evaluator.rule(float(z_opt[0])).weights.size)
+    opt_rep = form.report(evaluator.evaluate(z_opt, derivatives=False))
     best_opt = opt_rep["expected_rop_m_per_s"]
     axes = [np.linspace(lo[i], hi[i], int(grid[i])) for i in range(3)]
     pts = list(itertools.product(*axes))
@@ -112,7 +185,7 @@ def grid_verification(
         nonlocal done
         out = []
         for z in points:
-            rep = exact_report(evaluator.evaluate(np.array(z), derivatives=False), form_limits)
+            rep = form.report(evaluator.evaluate(np.array(z), derivatives=False))
             out.append(rep)
             done += 1
             if progress is not None:
@@ -134,13 +207,9 @@ def grid_verification(
     b3, b2 = beats(reps3, pts), beats(reps2, slice_pts)
     shape2 = (len(f_ax), len(w_ax))
 
-    def field(reps, name):
-        lim = {
-            "severity": ("stick_slip", "measure"),
-            "buckling": ("buckling", "measure"),
-        }[name]
+    def measures(reps, name):
         return np.array(
-            [r["limits"][lim[0]][lim[1]] if lim[0] in r["limits"] else np.nan for r in reps]
+            [r["limits"][name]["measure"] if name in r["limits"] else np.nan for r in reps]
         ).reshape(shape2)
 
     resolution = [float((hi[i] - lo[i]) / (int(grid[i]) - 1)) for i in range(3)]
@@ -161,8 +230,8 @@ def grid_verification(
         "slice_expected_rop_m_per_s": np.array([r["expected_rop_m_per_s"] for r in reps2])
         .reshape(shape2)
         .tolist(),
-        "slice_stick_slip_measure": field(reps2, "severity").tolist(),
-        "slice_buckling_measure": field(reps2, "buckling").tolist(),
+        "slice_stick_slip_measure": measures(reps2, STICK_SLIP.name).tolist(),
+        "slice_buckling_measure": measures(reps2, BUCKLING.name).tolist(),
         "slice_feasible": np.array([_feasible(r) for r in reps2]).reshape(shape2).tolist(),
         "slice_points_beating_optimum": b2,
         "any_grid_point_beats_optimum": bool(b3 or b2),
@@ -172,16 +241,41 @@ def grid_verification(
 
 
 def out_of_sample(
-    study,
-    z,
+    study: Study,
+    z: Sequence[float],
     samples: int | None = None,
     seed: int | None = None,
     workers: int | None = None,
     executor: str = "processes",
-    crit=None,
+    crit: CriticalBitForce | None = None,
     compiler: str | None = "auto",
 ) -> dict[str, Any]:
-    """The setpoint z on a fresh Monte Carlo set (module docstring); plain data."""
+    """The setpoint z on a fresh Monte Carlo set (module docstring).
+
+    Parameters
+    ----------
+    study : drillopt.optim.study.Study
+        The study (start, window, dispersion, limits); its ``model`` and
+        ``critical_bit_force`` are used when its loading built them.
+    z : sequence of float
+        The setpoint (N, m/s, rad/s).
+    samples, seed : int, optional
+        Draws and seed of the set; the study's ``verification`` settings by default.
+    workers : int, optional
+        Worker processes.
+    executor : str
+        The Monte Carlo executor.
+    crit : CriticalBitForce, optional
+        f_c,cr(U_in); the study's (or a new fit) by default.
+    compiler : str or None
+        C compiler of the simulator (None: CasADi's virtual machine).
+
+    Returns
+    -------
+    dict
+        Plain data: E[ROP] and its standard error, P(severity > limit), P(WOBmax > f_c,cr), the
+        hole-cleaning and pump margins, and the samples.
+    """
     from drillopt.uq.montecarlo import MonteCarloStudy, run_montecarlo
 
     v = study.verification
@@ -207,19 +301,17 @@ def out_of_sample(
     rop = met["mean_rop_m_per_s"][ok]
     sev = met["stick_slip_severity"][ok]
     wob = met["max_wob_n"][ok]
-    lim = {lm.name: lm for lm in study.limits}
     from drillopt.fe.fluid import fluid_state
-    from drillopt.reduced.critical import CriticalBitForce
-    from drillopt.reduced.model import build_model
 
-    model = build_model(study.case)
+    model = study_model(study)
     if crit is None:
-        crit = CriticalBitForce(model, study.inlet_velocity.upper * 1.05)
+        crit = study_critical_bit_force(study, model)
     fcr = crit(u)
     a_bit = np.pi * study.case.borehole.diameter**2 / 4
     q = u * study.case.sections[0].inner_area
-    conc = rop * a_bit / (rop * a_bit + q)
+    conc = cuttings_concentration(rop, a_bit, q)
     pump = fluid_state(study.case, model.fe.mesh, u).pump_pressure
+    ss, hc, pp = (study.limit(k.name) for k in (STICK_SLIP, HOLE_CLEANING, PUMP))
     return {
         "samples": n,
         "seed": sd,
@@ -228,7 +320,7 @@ def out_of_sample(
         "expected_rop_m_per_s": float(rop.mean()),
         "expected_rop_m_per_h": float(rop.mean() * 3600),
         "rop_standard_error_m_per_s": float(rop.std(ddof=1) / np.sqrt(rop.size)),
-        "p_stick_slip": float(np.mean(sev > lim["stick_slip"].max)),
+        "p_stick_slip": float(np.mean(sev > ss.max)),
         "mean_severity": float(sev.mean()),
         "max_severity": float(sev.max()),
         "p_buckling": float(np.mean(wob > fcr)),
@@ -239,12 +331,11 @@ def out_of_sample(
         "max_cuttings_concentration": float(conc.max()),
         # the margin of the study's form: against E[c] for an expectation limit, else the worst
         "hole_cleaning_margin": float(
-            lim["hole_cleaning"].max
-            - (conc.mean() if lim["hole_cleaning"].form == "expectation" else conc.max())
+            hc.max - (conc.mean() if hc.form == EXPECTATION.name else conc.max())
         ),
-        "hole_cleaning_worst_margin": float(lim["hole_cleaning"].max - conc.max()),
+        "hole_cleaning_worst_margin": float(hc.max - conc.max()),
         "pump_pressure_pa": float(pump),
-        "pump_margin_pa": float(lim["pump"].max - pump),
+        "pump_margin_pa": float(pp.max - pump),
         "rop_samples_m_per_s": rop.tolist(),
         "severity_samples": sev.tolist(),
         "wob_max_samples_n": wob.tolist(),
@@ -253,14 +344,36 @@ def out_of_sample(
 
 
 def compare(
-    study,
+    study: Study,
     solver: str = "ipopt",
     workers: int | None = None,
     verify: bool = True,
-    log=None,
+    log: Callable[[str], None] | None = None,
     compiler: str | None = "auto",
 ) -> dict[str, Any]:
-    """Nominal and robust setpoints, out of sample and on the verification grid (plain data)."""
+    """Nominal and robust setpoints, out of sample and on the verification grid.
+
+    Parameters
+    ----------
+    study : drillopt.optim.study.Study
+        The study.
+    solver : {"ipopt", "scp"}
+        The solver of both problems.
+    workers : int, optional
+        Worker processes of the Monte Carlo sets.
+    verify : bool
+        Run the verification grid.
+    log : callable, optional
+        Receives one line of progress at each stage.
+    compiler : str or None
+        C compiler of the Functions (None: CasADi's virtual machine).
+
+    Returns
+    -------
+    dict
+        Plain data (``drillopt compare --json``): per setpoint its report, out-of-sample
+        check and solve, and the verification grid.
+    """
 
     def say(msg):
         if log is not None:

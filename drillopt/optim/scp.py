@@ -10,7 +10,8 @@ gradients; the convex subproblem in the step d and the aux vector a is
     minimise    g . d + 1/2 d^T B d + mu sum_i v_i
     subject to  r_i(s_k, a_k) + (span * grad_z r_i) . d + grad_aux r_i . (a - a_k) <= v_i,
                 v_i >= 0                         (elastic rows: always feasible)
-                CVaR excess rows linearised the same way, <= 0 (hard: u_jk can always absorb them)
+                hard rows (Row.hard: the CVaR excess rows, which u_jk can always absorb)
+                linearised the same way, <= 0
                 |d|_inf <= Delta,  0 <= s_k + d <= 1,  u_jk >= 0.
 
 Every row is linear in a, so the subproblem holds the exact Rockafellar-Uryasev CVaR of the
@@ -48,12 +49,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
-from drillopt.optim.formulation import Formulation, Row, exact_report
+from drillopt.optim.formulation import Formulation
 from drillopt.optim.ipopt import FEASIBILITY_TOL, SolveResult
 from drillopt.optim.problem import Evaluation
+from drillopt.optim.risk import Row
 
 #: acceptance threshold of the ratio actual / predicted reduction of the merit
 ETA_ACCEPT = 0.1
@@ -134,6 +135,8 @@ class _SubproblemError(RuntimeError):
 
 
 def _installed_solvers() -> list[str]:
+    import cvxpy as cp  # on first use: importing cvxpy takes most of a second
+
     inst = set(cp.installed_solvers())
     return [s for s in SOLVER_ORDER if s in inst]
 
@@ -165,12 +168,6 @@ def _evaluate(evaluator, form: Formulation, lower, span, s: np.ndarray) -> _Poin
     )
 
 
-def _is_hard(row: Row) -> bool:
-    # u_jk >= g_jk - t_j can always be met by u_jk: no slack needed (and none wanted, so that
-    # the model's CVaR row is the exact CVaR of the linearised scenarios)
-    return ":cvar_excess_" in row.name
-
-
 def _solve_subproblem(
     pt: _Point,
     form: Formulation,
@@ -180,6 +177,8 @@ def _solve_subproblem(
     solvers: list[str],
 ) -> _Step:
     """The convex subproblem of the module docstring at ``pt``."""
+    import cvxpy as cp
+
     m, na = len(pt.rows), form.n_aux
     d = cp.Variable(3)
     lo = np.maximum(-radius, -pt.s)
@@ -188,7 +187,10 @@ def _solve_subproblem(
     obj = pt.grad_s @ d
     if chol_b is not None:
         obj = obj + 0.5 * cp.sum_squares(chol_b.T @ d)
-    hard = np.array([_is_hard(r) for r in pt.rows], bool)
+    # hard rows (the CVaR's u_jk >= g_jk - t_j) can always be met through the aux variables: no
+    # slack needed, and none wanted, so that the model's CVaR row is the exact CVaR of the
+    # linearised scenarios
+    hard = np.array([r.hard for r in pt.rows], bool)
     soft = ~hard
     a = None
     if na:
@@ -462,7 +464,7 @@ def solve_scp(
         wall_time_s=time.perf_counter() - t0,
         simulations=evaluator.simulations - sims0,
         gradient_simulations=evaluator.gradient_simulations - gsims0,
-        report=exact_report(ev, form.limits),
+        report=form.report(ev),
         history=history,
         best_feasible_z=None if best is None else best[1],
         best_feasible_objective=None if best is None else float(best[0]),

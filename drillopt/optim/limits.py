@@ -1,0 +1,247 @@
+"""The registry of limit kinds: what each limit of a study measures in one scenario.
+
+A limit kind (docs/optimization.md "Limits") turns an :class:`~drillopt.optim.problem.Evaluation`
+into per-scenario arrays (:class:`LimitArrays`): the value g_k the solvers constrain (the smooth
+version where the exact one is not differentiable), the exact value the reports show, and the
+gradient of g_k with respect to the decision z = (f_c, U_in, Omega). The kinds:
+
+- ``stick_slip``: the severity (max - min bit speed) / (2 Omega); g_k is its log-sum-exp
+  version at the temperature tau_w (an upper bound of the exact severity);
+- ``buckling``: WOBmax_k / f_c,cr(U_in), with the smooth WOB max for the solvers and the
+  model's critical bit force as a function of the flow;
+- ``hole_cleaning``: the cuttings concentration ROP A_bit / (ROP A_bit + Q), Q = U_in A_i
+  (exact and smooth alike);
+- ``pump``: the pump pressure c_p U_in^2, deterministic (the same in every scenario).
+
+Each kind is registered once by name (:func:`register_limit`); the formulation looks a study's
+limits up once (:func:`limit_kind`) and asks the evaluation for their arrays, which it computes
+once (:meth:`~drillopt.optim.problem.Evaluation.limit`). A deterministic kind says so
+(``deterministic = True``) and is paired with the deterministic risk measure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from drillopt.optim.problem import Evaluation
+
+
+@dataclass(frozen=True)
+class LimitArrays:
+    """One limit's per-scenario arrays at one evaluation (plain data).
+
+    Attributes
+    ----------
+    value : numpy.ndarray
+        (K,) g_k, the value the solvers constrain (smooth where the exact one is not).
+    exact : numpy.ndarray
+        (K,) the exact value the reports show.
+    gradient : numpy.ndarray or None
+        (K, 3) d g_k / d z, None for an evaluation made without derivatives.
+    """
+
+    value: np.ndarray
+    exact: np.ndarray
+    gradient: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class LimitKind:
+    """One kind of limit: its per-scenario value, exact value and gradient (module docstring).
+
+    Attributes
+    ----------
+    name : str
+        The name of its table in a study file (``[limits.NAME]``).
+    description : str
+        What the per-scenario quantity is.
+    unit : str
+        Its unit (``"-"`` for a ratio).
+    deterministic : bool
+        The quantity does not depend on the scenario (it is constrained as it is).
+    smoothing : float or None
+        The default temperature of its smooth version (None: no smoothing).
+    """
+
+    name: str
+    description: str
+    unit: str
+    deterministic: bool = False
+    smoothing: float | None = None
+
+    def value(self, ev: Evaluation) -> np.ndarray:
+        """(K,) g_k, the value the solvers constrain."""
+        raise NotImplementedError
+
+    def exact(self, ev: Evaluation, value: np.ndarray) -> np.ndarray:
+        """(K,) the exact value; ``value`` is g_k at ``ev``, the exact value by default."""
+        return value
+
+    def gradient(self, ev: Evaluation) -> np.ndarray:
+        """(K, 3) d g_k / d z (``ev`` must hold the gradients of the smooth quantities)."""
+        raise NotImplementedError
+
+    def evaluate(self, ev: Evaluation) -> LimitArrays:
+        """The arrays of this limit at ``ev`` (gradients only if ``ev`` has derivatives)."""
+        value = self.value(ev)
+        gradient = None if ev.gradients is None else self.gradient(ev)
+        return LimitArrays(value, self.exact(ev, value), gradient)
+
+
+@dataclass(frozen=True)
+class StickSlip(LimitKind):
+    """The stick-slip severity (smooth: ``severity_smooth``; exact: ``severity``)."""
+
+    def value(self, ev: Evaluation) -> np.ndarray:
+        return ev.values["severity_smooth"]
+
+    def exact(self, ev: Evaluation, value: np.ndarray) -> np.ndarray:
+        return ev.values["severity"]
+
+    def gradient(self, ev: Evaluation) -> np.ndarray:
+        return ev.gradients["severity_smooth"]
+
+
+@dataclass(frozen=True)
+class Buckling(LimitKind):
+    """WOBmax / f_c,cr(U_in) (smooth: ``wob_max_smooth``; exact: ``wob_max``)."""
+
+    def value(self, ev: Evaluation) -> np.ndarray:
+        return ev.values["wob_max_smooth"] / ev.critical_bit_force
+
+    def exact(self, ev: Evaluation, value: np.ndarray) -> np.ndarray:
+        return ev.values["wob_max"] / ev.critical_bit_force
+
+    def gradient(self, ev: Evaluation) -> np.ndarray:
+        w = ev.values["wob_max_smooth"]
+        g = ev.gradients["wob_max_smooth"] / ev.critical_bit_force
+        g[:, 1] -= w * ev.critical_bit_force_grad / ev.critical_bit_force**2
+        return g
+
+
+def cuttings_concentration(rop: np.ndarray, a_bit: float, flow_rate: float) -> np.ndarray:
+    """The cuttings concentration ROP A_bit / (ROP A_bit + Q) (docs/optimization.md "Limits").
+
+    Parameters
+    ----------
+    rop : numpy.ndarray
+        Rates of penetration (m/s).
+    a_bit : float
+        The hole's cross-section pi D_ch^2 / 4 (m2).
+    flow_rate : float
+        Q = U_in A_i (m3/s).
+
+    Returns
+    -------
+    numpy.ndarray
+        The concentrations (-), in ]0, 1[ for ROP > 0.
+    """
+    r = rop * a_bit
+    return r / (r + flow_rate)
+
+
+@dataclass(frozen=True)
+class HoleCleaning(LimitKind):
+    """The cuttings concentration of each scenario's ROP (exact and smooth alike)."""
+
+    def value(self, ev: Evaluation) -> np.ndarray:
+        return cuttings_concentration(ev.values["rop"], ev.a_bit, ev.flow_rate)
+
+    def gradient(self, ev: Evaluation) -> np.ndarray:
+        rop = ev.values["rop"]
+        a = ev.a_bit
+        q = ev.flow_rate
+        denom = (rop * a + q) ** 2
+        g = ev.gradients["rop"] * (a * q / denom)[:, None]
+        g[:, 1] -= rop * a * ev.a_inner / denom  # dQ/dU = A_i
+        return g
+
+
+@dataclass(frozen=True)
+class PumpPressure(LimitKind):
+    """The pump pressure c_p U_in^2, the same in every scenario."""
+
+    def value(self, ev: Evaluation) -> np.ndarray:
+        return np.full(ev.weights.size, ev.pump_pressure)
+
+    def gradient(self, ev: Evaluation) -> np.ndarray:
+        g = np.zeros((ev.weights.size, 3))
+        g[:, 1] = ev.pump_pressure_grad
+        return g
+
+
+#: the registered limit kinds, by name (:func:`register_limit`)
+LIMIT_KINDS: dict[str, LimitKind] = {}
+
+
+def register_limit(kind: LimitKind) -> LimitKind:
+    """Register a limit kind under its name (once) and return it.
+
+    Raises
+    ------
+    ValueError
+        If a kind of that name is registered already.
+    """
+    if kind.name in LIMIT_KINDS:
+        raise ValueError(f"limit kind: {kind.name!r} is registered already")
+    LIMIT_KINDS[kind.name] = kind
+    return kind
+
+
+def limit_kind(name: str) -> LimitKind:
+    """The registered limit kind called ``name``.
+
+    Raises
+    ------
+    KeyError
+        If no kind of that name is registered (the message lists the registered ones).
+    """
+    try:
+        return LIMIT_KINDS[name]
+    except KeyError:
+        raise KeyError(f"limit: got {name!r}, expected one of {', '.join(LIMIT_KINDS)}") from None
+
+
+STICK_SLIP = register_limit(
+    StickSlip(
+        "stick_slip",
+        "stick-slip severity (max - min bit speed) / (2 Omega) over the window",
+        "-",
+        smoothing=0.1,
+    )
+)
+BUCKLING = register_limit(
+    Buckling(
+        "buckling",
+        "largest dynamic weight-on-bit over the window relative to f_c,cr(U_in)",
+        "-",
+        smoothing=100.0,
+    )
+)
+HOLE_CLEANING = register_limit(
+    HoleCleaning("hole_cleaning", "cuttings concentration ROP A_bit / (ROP A_bit + Q)", "-")
+)
+PUMP = register_limit(
+    PumpPressure("pump", "pump pressure c_p U_in^2 of the model", "Pa", deterministic=True)
+)
+
+__all__ = [
+    "BUCKLING",
+    "HOLE_CLEANING",
+    "LIMIT_KINDS",
+    "PUMP",
+    "STICK_SLIP",
+    "Buckling",
+    "HoleCleaning",
+    "LimitArrays",
+    "LimitKind",
+    "PumpPressure",
+    "StickSlip",
+    "cuttings_concentration",
+    "limit_kind",
+    "register_limit",
+]
