@@ -6,7 +6,9 @@ load (:mod:`~drillopt.optim.rules`), evaluated with their gradients
 and of the risk measures (:mod:`~drillopt.optim.risk`), paired into the objective and rows of
 :mod:`~drillopt.optim.formulation`; the two solvers (:mod:`~drillopt.optim.ipopt`,
 :mod:`~drillopt.optim.scp`); optimisation, verification and comparison
-(:mod:`~drillopt.optim.run`) and their figures (:mod:`~drillopt.optim.plots`).
+(:mod:`~drillopt.optim.run`) and their figures (:mod:`~drillopt.optim.plots`). A study
+(:mod:`~drillopt.optim.study`) is read from its file by :mod:`~drillopt.optim.studyfile` against
+the schema of :mod:`~drillopt.optim.studyschema`.
 """
 
 from drillopt.optim.formulation import REPORT_TOL, ROP_SCALE, Formulation, Term, pair
@@ -69,8 +71,46 @@ from drillopt.optim.run import (
     setpoint_dict,
 )
 from drillopt.optim.scp import HESSIANS, SOLVER_ORDER, solve_scp
+from drillopt.optim.study import (
+    DECISIONS,
+    FORMS,
+    LIMIT_DEFAULTS,
+    LIMITS,
+    RULES,
+    Decision,
+    Limit,
+    Objective,
+    ScenarioRule,
+    SimulationSettings,
+    SolverSettings,
+    Study,
+    StudyError,
+    Uncertainty,
+    Verification,
+)
+from drillopt.optim.studyfile import load_study, save_study, study_to_dict
+from drillopt.optim.studyschema import STUDY_SCHEMA
 
 __all__ = [
+    "DECISIONS",
+    "FORMS",
+    "LIMIT_DEFAULTS",
+    "LIMITS",
+    "RULES",
+    "Decision",
+    "Limit",
+    "Objective",
+    "ScenarioRule",
+    "SimulationSettings",
+    "SolverSettings",
+    "Study",
+    "StudyError",
+    "Uncertainty",
+    "Verification",
+    "load_study",
+    "save_study",
+    "study_to_dict",
+    "STUDY_SCHEMA",
     "BUCKLING",
     "CHANCE",
     "CHANCE_WIDTH",

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+from cachetools import FIFOCache
 
 from drillopt.dynamics.compile import compiled
 from drillopt.dynamics.newmark import build_functions
@@ -50,6 +51,8 @@ if TYPE_CHECKING:
 #: the critical bit force is fitted over [0, CRITICAL_FLOW_MARGIN U_max], U_max the upper flow
 #: bound of the study
 CRITICAL_FLOW_MARGIN = 1.05
+#: evaluations kept per evaluator (the solvers revisit their last iterates), oldest out first
+EVALUATION_CACHE = 64
 
 
 def study_model(study: Study) -> Model:
@@ -159,7 +162,7 @@ class ScenarioEvaluator:
     simulations: int = 0
     gradient_simulations: int = 0
     build_time_s: float = 0.0
-    cache: dict = field(default_factory=dict)
+    cache: FIFOCache = field(default_factory=lambda: FIFOCache(maxsize=EVALUATION_CACHE))
 
     @classmethod
     def from_study(
@@ -262,8 +265,6 @@ class ScenarioEvaluator:
         self.cache[key] = ev
         if derivatives:
             self.cache[(key[0], False)] = ev
-        if len(self.cache) > 64:
-            self.cache.pop(next(iter(self.cache)))
         return ev
 
 

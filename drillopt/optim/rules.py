@@ -23,6 +23,7 @@ Both rules return the derivatives d dW_k / d f_c and d w_k / d f_c (docs/optimiz
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -92,6 +93,7 @@ def _jacobi_entries(alpha, beta, n: int):
     return diag, off
 
 
+@functools.cache
 def _gauss_entry_function(w1: float, w2: float, n: int, delta: bool) -> ca.Function:
     """(f_c, s) -> (diag, off, sigma) and their derivatives w.r.t. f_c; s is sigma or delta."""
     fc = ca.SX.sym("f_c")
@@ -116,9 +118,6 @@ def _gauss_entry_function(w1: float, w2: float, n: int, delta: bool) -> ca.Funct
     )
 
 
-_ENTRY_CACHE: dict = {}
-
-
 def gauss_scenarios(
     w1: float,
     w2: float,
@@ -133,10 +132,7 @@ def gauss_scenarios(
     """
     if (sigma is None) == (delta is None):
         raise ValueError("sigma, delta: got both or neither, expected exactly one")
-    key = (w1, w2, int(n), delta is not None)
-    if key not in _ENTRY_CACHE:
-        _ENTRY_CACHE[key] = _gauss_entry_function(w1, w2, int(n), delta is not None)
-    fun = _ENTRY_CACHE[key]
+    fun = _gauss_entry_function(w1, w2, int(n), delta is not None)
     s = sigma if sigma is not None else delta
     d, o, sig, dd, do, dsig = (np.array(v, float).ravel() for v in fun(bit_force, s))
     sig, dsig = float(sig[0]), float(dsig[0])

@@ -33,18 +33,11 @@ The beta bound is the binding one when x > 1/2, the alpha bound when x < 1/2. Fo
 (w_1 = 408 kN, w_2 = 1078 kN, w_0 = 978 kN, x = 57/67) sigma_max = (25/3) sqrt(57) kN
 = 62.915 kN.
 
-Random streams. A realisation k of a study drawn with seed s uses the generator
-:func:`realisation_rng` ``(s, k)``, whose first draw is that realisation's hook load
-(:meth:`HookLoadBeta.sample_realisations`); the value therefore does not depend on which batch
-or worker computes realisation k.
+Random streams: realisation k of a study seeded with s draws its hook load first from
+:func:`drillopt.uq.streams.realisation_rng` ``(s, k)``, whatever batch or worker computes it.
 
-Quadrature. :meth:`HookLoadBeta.gauss_nodes` is the Gauss rule of the Beta law (Gauss-Jacobi),
-built by Golub-Welsch from the three-term recurrence of the orthonormal polynomials of the
-standardised variable Z = (W_0 - w_0) / sigma. That recurrence is written in closed form with
-O(1) coefficients, so it stays accurate when alpha and beta are large (sigma = 1 kN in the seed
-gives alpha ~ 4.8e4). :func:`scipy.special.roots_jacobi` gives the same nodes there, but it
-computes the weights' total 2^(a + b + 1) B(a + 1, b + 1) explicitly, which overflows to inf
-once alpha + beta > ~2600 (sigma < ~4.66 kN in the seed), so its weights become inf/NaN.
+Quadrature: :meth:`HookLoadBeta.gauss_nodes`, by the Gauss-Jacobi rule of
+:mod:`drillopt.uq.gauss_jacobi`.
 
 All forces are in newtons.
 """
@@ -58,7 +51,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.linalg import eigh_tridiagonal
+
+from drillopt.uq.gauss_jacobi import beta_gauss_standardised
+from drillopt.uq.streams import nonneg_int, realisation_rng
 
 __all__ = [
     "HookLoadBeta",
@@ -183,36 +178,6 @@ def alpha_beta_expressions(w1: float, w2: float, w0: float, sigma: float) -> tup
     alpha = y / delta_x**2 - x
     beta = alpha * ((w2 - w0) / (w0 - w1))
     return alpha, beta
-
-
-def realisation_rng(seed: int, index: int) -> np.random.Generator:
-    """The random generator of realisation ``index`` of a study seeded with ``seed``.
-
-    ``np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))``: the streams of
-    different indices are independent, and realisation k gets the same stream whatever batch or
-    worker computes it. The first draw of the stream is the realisation's hook load
-    (:meth:`HookLoadBeta.sample_realisations`).
-
-    Parameters
-    ----------
-    seed : int
-        Study seed, >= 0.
-    index : int
-        Realisation index k, >= 0.
-
-    Returns
-    -------
-    numpy.random.Generator
-    """
-    seed = _nonneg_int("seed", seed)
-    index = _nonneg_int("index", index)
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
-
-
-def _nonneg_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
-        raise TypeError(f"{name}: got {value!r}, expected an integer >= 0")
-    return int(value)
 
 
 def _as_output(a: np.ndarray) -> float | np.ndarray:
@@ -494,10 +459,10 @@ class HookLoadBeta:
         numpy.ndarray
             W_0 of each index (N), shape (len(indices),).
         """
-        seed = _nonneg_int("seed", seed)
+        seed = nonneg_int("seed", seed)
         if isinstance(indices, numbers.Integral) and not isinstance(indices, bool):
-            indices = range(_nonneg_int("indices", indices))
-        idx = [_nonneg_int("index", k) for k in np.asarray(list(indices)).ravel().tolist()]
+            indices = range(nonneg_int("indices", indices))
+        idx = [nonneg_int("index", k) for k in np.asarray(list(indices)).ravel().tolist()]
         a, b = alpha_beta_expressions(self.w1, self.w2, self.w0, self.sigma)
         x = np.array([realisation_rng(seed, k).beta(a, b) for k in idx], dtype=float)
         return self.w1 + (self.w2 - self.w1) * x
@@ -539,7 +504,7 @@ class HookLoadBeta:
         if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
             raise ValueError(f"n: got {n!r}, expected an integer >= 1")
         n = int(n)
-        z, weights = _beta_gauss_standardised(self.alpha, self.beta, n)
+        z, weights = beta_gauss_standardised(self.alpha, self.beta, n)
         return self.w0 + self.sigma * z, weights
 
     def expectation(self, g: Callable[[np.ndarray], Any], n: int = 10) -> float | np.ndarray:
@@ -600,35 +565,3 @@ class HookLoadBeta:
                 "(and optionally 'kind')"
             )
         return cls(**{k: data[k] for k in keys})
-
-
-def _beta_gauss_standardised(alpha: float, beta: float, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss rule of Z = (X - E X) / std X, X ~ Beta(alpha, beta): nodes z and weights.
-
-    Golub-Welsch on the closed-form Jacobi matrix of :meth:`HookLoadBeta.gauss_nodes`
-    (docs/model.md section 8, seed eqs. 24-37).
-    """
-    c = alpha + beta
-    k = np.arange(n, dtype=float)
-    diag = (
-        -2.0
-        * k
-        * (alpha - beta)
-        * (c + k - 1.0)
-        * math.sqrt(c + 1.0)
-        / ((c + 2.0 * k) * (c + 2.0 * k - 2.0) * math.sqrt(alpha * beta))
-    )
-    if n == 1:
-        return diag.copy(), np.ones(1)
-    j = k[1:]
-    off2 = (
-        j
-        * ((alpha + j - 1.0) / alpha)
-        * ((beta + j - 1.0) / beta)
-        * (c / (c + 2.0 * j - 2.0)) ** 2
-        * ((c + 1.0) / (c + 2.0 * j - 3.0))
-        * ((c + j - 2.0) / (c + 2.0 * j - 1.0))
-    )
-    z, vec = eigh_tridiagonal(diag, np.sqrt(off2))
-    weights = vec[0, :] ** 2
-    return z, weights / weights.sum()
