@@ -18,14 +18,20 @@ Everything is converted to SI once, here; the stages below work in SI only.
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Callable
-from numbers import Real
 from typing import TYPE_CHECKING, Any
 
 from drillopt.io.case import Case
-from drillopt.io.units import Quantity, UnitError, describe_dimension, parse_quantity
+from drillopt.io.inputs import (
+    QuantityLike,
+    as_si,
+    bit_force,
+    hook_load_sigma,
+    inlet_velocity,
+    rotary_speed,
+    seconds,
+)
 
 if TYPE_CHECKING:  # the stages are imported on use: ``import drillopt`` stays light
     from drillopt.dynamics.results import Result
@@ -33,117 +39,6 @@ if TYPE_CHECKING:  # the stages are imported on use: ``import drillopt`` stays l
     from drillopt.optim.study import Study
     from drillopt.reduced.model import ModelSummary
     from drillopt.uq.result import MonteCarloResult
-
-#: what a quantity argument may be
-QuantityLike = str | Real | Quantity
-
-
-def as_si(value: QuantityLike, dimension: str, name: str, example: str) -> float:
-    """The SI magnitude of a quantity given as text, a pint quantity or a plain SI number.
-
-    Parameters
-    ----------
-    value : str, pint.Quantity or float
-        ``"100 kN"``, ``ureg.Quantity(100, "kN")`` or ``1e5``.
-    dimension : str
-        The SI unit of the result (``"N"``, ``"m^3/s"``, ``"rad/s"``, ``"s"``).
-    name : str
-        The argument's name, for error messages.
-    example : str
-        An example of a valid value, for error messages.
-
-    Returns
-    -------
-    float
-
-    Raises
-    ------
-    UnitError
-        On a value of the wrong kind or dimension, or not finite.
-    """
-    if isinstance(value, Quantity):
-        try:
-            out = float(value.to(dimension).magnitude)
-        except Exception as exc:  # pint's DimensionalityError and friends
-            raise UnitError(
-                f"{name}: got {value!r}, expected a quantity with "
-                f"{describe_dimension(dimension)}, for example {example!r}"
-            ) from exc
-    elif isinstance(value, Real) and not isinstance(value, bool):
-        out = float(value)
-    elif isinstance(value, str):
-        out = parse_quantity(value, dimension, name, example=example)
-    else:
-        raise UnitError(
-            f"{name}: got {value!r}, expected a quantity ({example!r}) or a number in {dimension}"
-        )
-    if not math.isfinite(out):
-        raise UnitError(f"{name}: got {value!r}, expected a finite value, for example {example!r}")
-    return out
-
-
-def _non_negative(value: float, given: Any, name: str, example: str) -> float:
-    if value < 0:
-        raise UnitError(f"{name}: got {given!r}, expected a value >= 0, for example {example!r}")
-    return value
-
-
-def _positive(value: float, given: Any, name: str, example: str) -> float:
-    if not value > 0:
-        raise UnitError(f"{name}: got {given!r}, expected a value > 0, for example {example!r}")
-    return value
-
-
-def rotary_speed(rpm: QuantityLike) -> float:
-    """Top-drive speed in rad/s: a plain number is rpm; text or a quantity any angular speed."""
-    if isinstance(rpm, Real) and not isinstance(rpm, bool):
-        # through the unit registry, as the command line reads ``--rpm 120``: the same bits
-        value = parse_quantity(f"{float(rpm)!r} rpm", "rad/s", "rpm", example="120")
-    else:
-        value = as_si(rpm, "rad/s", "rpm", "120 rpm")
-    return _positive(value, rpm, "rpm", "120")
-
-
-def inlet_velocity(flow: QuantityLike, case: Case) -> float:
-    """Inlet velocity U_i (m/s) of a flow rate (U_i = Q / A_i of the top section's bore) or of
-    a velocity given with its unit (``"1.5 m/s"``); a plain number is a flow rate in m^3/s."""
-    area = case.sections[0].inner_area
-    try:
-        value = as_si(flow, "m^3/s", "flow", "500 gpm") / area
-    except UnitError as err_flow:
-        try:
-            value = as_si(flow, "m/s", "flow", "1.5 m/s")
-        except UnitError:
-            raise UnitError(
-                f"{err_flow}; or an inlet velocity (units of m/s), for example '1.5 m/s'"
-            ) from None
-    return _non_negative(value, flow, "flow", "500 gpm")
-
-
-def bit_force(
-    case: Case, wob: QuantityLike | None = None, hook_load: QuantityLike | None = None
-) -> float | None:
-    """The bit force f_c (N) from a weight-on-bit or a mean hook load (f_c = w_2 - hook load,
-    docs/model.md section 8); None when neither is given (the case's)."""
-    if wob is not None and hook_load is not None:
-        raise UnitError(
-            f"wob and hook_load: got both ({wob!r}, {hook_load!r}), expected one of them"
-        )
-    if wob is not None:
-        return _non_negative(as_si(wob, "N", "wob", "100 kN"), wob, "wob", "100 kN")
-    if hook_load is not None:
-        hook = _non_negative(
-            as_si(hook_load, "N", "hook_load", "978 kN"), hook_load, "hook_load", "978 kN"
-        )
-        w2 = case.hook_load.maximum
-        if hook > w2:
-            raise UnitError(
-                f"hook_load: got {hook_load!r}, expected at most w_2 = {w2 / 1e3:g} kN "
-                "(hook_load.maximum of the case): the bit force f_c = w_2 - hook load would "
-                "be negative"
-            )
-        return w2 - hook
-    return None
 
 
 def load_case(case: str | os.PathLike[str] | Case = "ritto2009", *, refine: int = 1) -> Case:
@@ -216,7 +111,7 @@ def _options(**given: Any):
     kw = {k: v for k, v in given.items() if v is not None}
     for name in ("t_end", "dt"):
         if name in kw:
-            kw[name] = _positive(as_si(kw[name], "s", name, "0.5 s"), kw[name], name, "0.5 s")
+            kw[name] = seconds(kw[name], name)
     return DynamicsOptions(**kw)
 
 
@@ -295,24 +190,6 @@ def simulate(
     res.attrs["build_time_s"] = sim.build_time_s
     res.attrs["compile_time_s"] = sim.rollout.compile_time_s + sim.setup.compile_time_s
     return res
-
-
-def hook_load_sigma(sigma: QuantityLike, w0: float) -> float:
-    """The hook load's standard deviation (N): a force (``"5 kN"``), a share of the mean hook
-    load w_0 (``"0.5 %"``, ``"delta=0.005"``) or a number in N."""
-    if isinstance(sigma, str):
-        t = sigma.strip()
-        try:
-            if t.endswith("%"):
-                return float(t[:-1]) / 100.0 * w0
-            if t.startswith("delta="):
-                return float(t[6:]) * w0
-        except ValueError as err:
-            raise UnitError(
-                f"sigma: got {sigma!r}, expected a force ('5 kN'), a share of the mean hook "
-                "load ('0.5 %') or 'delta=0.005'"
-            ) from err
-    return _non_negative(as_si(sigma, "N", "sigma", "5 kN"), sigma, "sigma", "5 kN")
 
 
 def montecarlo(
@@ -517,15 +394,11 @@ def compare(
 __all__ = [
     "QuantityLike",
     "as_si",
-    "bit_force",
     "compare",
-    "hook_load_sigma",
-    "inlet_velocity",
     "load_case",
     "load_study",
     "modes",
     "montecarlo",
     "optimize",
-    "rotary_speed",
     "simulate",
 ]

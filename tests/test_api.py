@@ -13,8 +13,8 @@ import math
 import pytest
 
 import drillopt as do
-from drillopt.api import as_si, bit_force, hook_load_sigma, inlet_velocity, rotary_speed
 from drillopt.cli import main
+from drillopt.io.inputs import as_si, bit_force, hook_load_sigma, inlet_velocity, rotary_speed
 
 pytestmark = pytest.mark.usefixtures("private_codegen_cache")
 
@@ -68,11 +68,11 @@ def test_sigma_as_a_force_or_a_share_of_the_mean():
     ("kwargs", "message"),
     [
         ({"wob": "100 kg"}, "wob: got '100 kg', expected a quantity with units of N"),
-        ({"wob": "-5 kN"}, "wob: got '-5 kN', expected a value >= 0"),
-        ({"rpm": 0}, "rpm: got 0, expected a value > 0"),
+        ({"wob": "-5 kN"}, "wob: got '-5 kN', expected a force >= 0"),
+        ({"rpm": 0}, "rpm: got 0, expected a rotary speed > 0"),
         ({"rpm": "3 m"}, "rpm: got '3 m'"),
         ({"flow": "3 kg"}, "flow: got '3 kg'"),
-        ({"t_end": "-1 s"}, "t_end: got '-1 s', expected a value > 0"),
+        ({"t_end": "-1 s"}, "t_end: got '-1 s', expected a time > 0 s"),
         ({"dt": [1]}, "dt: got [1], expected a quantity"),
     ],
 )
@@ -125,3 +125,14 @@ def test_montecarlo_seed_gives_the_same_numbers_whatever_the_executor(case):
     assert serial.seed == procs.seed == 7
     for name, v in serial.metrics().items():
         assert v.tolist() == procs.metrics()[name].tolist(), name
+
+
+@pytest.mark.parametrize("verb", ["simulate", "montecarlo"])
+def test_the_command_line_reads_its_values_as_the_api(verb, capsys):
+    """Both verbs read --hook-load (and every setpoint) with the API's readers and messages."""
+    extra = ["--samples", "2", "--sigma", "5 kN"] if verb == "montecarlo" else []
+    assert main([verb, "--hook-load", "2000 kN", "--quiet", *extra]) == 2
+    err = capsys.readouterr().err
+    assert "--hook-load: got '2000 kN', expected at most w_2 = 1078 kN" in err
+    assert main([verb, "--rpm", "0", "--quiet", *extra]) == 2
+    assert "--rpm: got '0', expected a rotary speed > 0" in capsys.readouterr().err

@@ -23,63 +23,6 @@ def load_case_arg(case_arg: str, refine: int) -> Case:
     return case.refined(refine) if refine != 1 else case
 
 
-def parse_seconds(text: str, option: str) -> float:
-    """A time in seconds: a plain number, or a quantity with a time unit."""
-    from drillopt.io.units import UnitError, parse_quantity
-
-    try:
-        value = float(text)
-    except ValueError:
-        value = parse_quantity(text, "s", option, example="0.5 s")
-    if not (math.isfinite(value) and value > 0):
-        raise UnitError(f"{option}: got {text!r}, expected a time > 0 s, for example 0.5")
-    return value
-
-
-def parse_force(text: str, option: str) -> float:
-    """A force >= 0 with its unit ("100 kN", "22.5 klbf"), in N; ``option`` names it in errors."""
-    from drillopt.io.units import UnitError, parse_quantity
-
-    value = parse_quantity(text, "N", option, example="100 kN")
-    if value < 0:
-        raise UnitError(f"{option}: got {text!r}, expected a force >= 0, for example '100 kN'")
-    return value
-
-
-def parse_rotary_speed(text: str) -> float:
-    """--rpm: a plain number is rpm; otherwise any angular speed."""
-    from drillopt.io.units import UnitError, parse_quantity
-
-    try:
-        float(text)
-    except ValueError:
-        value = parse_quantity(text, "rad/s", "--rpm", example="120 rpm")
-    else:
-        value = parse_quantity(f"{text} rpm", "rad/s", "--rpm", example="120")
-    if not value > 0:
-        raise UnitError(f"--rpm: got {text!r}, expected a rotary speed > 0, for example 120")
-    return value
-
-
-def parse_inlet_velocity(text: str, case: Case) -> float:
-    """--flow: a volumetric flow rate (U_i = Q / A_i of the top section) or a velocity."""
-    from drillopt.io.units import UnitError, parse_quantity
-
-    area = case.sections[0].inner_area
-    try:
-        value = parse_quantity(text, "m^3/s", "--flow", example="500 gpm") / area
-    except UnitError as err_flow:
-        try:
-            value = parse_quantity(text, "m/s", "--flow", example="1.5 m/s")
-        except UnitError:
-            raise UnitError(
-                f"{err_flow}; or an inlet velocity (units of m/s), for example '1.5 m/s'"
-            ) from None
-    if value < 0:
-        raise UnitError(f"--flow: got {text!r}, expected a flow rate >= 0, for example '500 gpm'")
-    return value
-
-
 #: Least wall time (s) between two redraws of a progress bar on a terminal, where each redraw
 #: overwrites the line, and elsewhere (a log file, a pipe), where every redraw is kept.
 TERMINAL_INTERVAL_S = 0.1

@@ -13,12 +13,9 @@ from drillopt.cli.common import (
     add_model_arguments,
     json_clean,
     load_case_arg,
-    parse_force,
-    parse_inlet_velocity,
-    parse_rotary_speed,
-    parse_seconds,
     progress,
 )
+from drillopt.io import inputs
 
 EPILOG = """\
 examples:
@@ -43,24 +40,6 @@ OPTION_OF = {
     "bit_force": "--wob/--hook-load",
     "w0": "--wob/--hook-load",
 }
-
-
-def parse_sigma(text: str, w0: float) -> float:
-    """--sigma: a force ("5 kN") or a dispersion ("0.5 %", "delta=0.005") of w_0."""
-    from drillopt.io.units import UnitError
-
-    t = text.strip()
-    if t.endswith("%"):
-        try:
-            return float(t[:-1]) / 100.0 * w0
-        except ValueError as err:
-            raise UnitError(f"--sigma: got {text!r}, expected a force ('5 kN') or '0.5 %'") from err
-    if t.startswith("delta="):
-        try:
-            return float(t[6:]) * w0
-        except ValueError as err:
-            raise UnitError(f"--sigma: got {text!r}, expected 'delta=0.005'") from err
-    return parse_force(t, "--sigma")
 
 
 def text_report(r: dict) -> str:
@@ -122,26 +101,22 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
     case = load_case_arg(args.case, args.refine)
     defaults = DynamicsOptions()
-    t_end = defaults.t_end if args.t_end is None else parse_seconds(args.t_end, "--t-end")
-    dt = defaults.dt if args.dt is None else parse_seconds(args.dt, "--dt")
-    bit_force = (
-        case.operating_point.bit_force if args.wob is None else parse_force(args.wob, "--wob")
-    )
-    if args.hook_load is not None:
-        hook = parse_force(args.hook_load, "--hook-load")
-        bit_force = case.hook_load.maximum - hook
-    rotary_speed = None if args.rpm is None else parse_rotary_speed(args.rpm)
-    inlet_velocity = None if args.flow is None else parse_inlet_velocity(args.flow, case)
+    t_end = defaults.t_end if args.t_end is None else inputs.seconds(args.t_end, "--t-end")
+    dt = defaults.dt if args.dt is None else inputs.seconds(args.dt, "--dt")
+    bit_force = inputs.bit_force(case, args.wob, args.hook_load, ("--wob", "--hook-load"))
+    bit_force = case.operating_point.bit_force if bit_force is None else bit_force
+    rotary_speed = None if args.rpm is None else inputs.rotary_speed(args.rpm, "--rpm")
+    inlet_velocity = None if args.flow is None else inputs.inlet_velocity(args.flow, case, "--flow")
     if args.samples < 1:
         raise UnitError(f"--samples: got {args.samples}, expected an integer >= 1")
     w0 = case.hook_load.maximum - bit_force
-    sigma = parse_sigma(args.sigma, w0)
+    sigma = inputs.hook_load_sigma(args.sigma, w0, "--sigma")
     window = (
         None
         if args.window is None
         else (
-            parse_seconds(args.window[0], "--window"),
-            parse_seconds(args.window[1], "--window"),
+            inputs.seconds(args.window[0], "--window"),
+            inputs.seconds(args.window[1], "--window"),
         )
     )
     if args.resume and not args.store:

@@ -13,12 +13,9 @@ from drillopt.cli.common import (
     add_model_arguments,
     finite_or_none,
     load_case_arg,
-    parse_force,
-    parse_inlet_velocity,
-    parse_rotary_speed,
-    parse_seconds,
     progress,
 )
+from drillopt.io import inputs
 from drillopt.io.case import Case
 
 if TYPE_CHECKING:
@@ -150,21 +147,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.out and not args.out.endswith(".nc"):
         raise UnitError(f"--out: got {args.out!r}, expected a NetCDF file name ending in .nc")
     defaults = DynamicsOptions()
-    t_end = defaults.t_end if args.t_end is None else parse_seconds(args.t_end, "--t-end")
-    dt = defaults.dt if args.dt is None else parse_seconds(args.dt, "--dt")
-    bit_force = None if args.wob is None else parse_force(args.wob, "--wob")
-    if args.hook_load is not None:
-        hook = parse_force(args.hook_load, "--hook-load")
-        w2 = case.hook_load.maximum
-        if hook > w2:
-            raise UnitError(
-                f"--hook-load: got {args.hook_load!r}, expected at most w_2 = {w2 / 1e3:g} kN "
-                f"(hook_load.maximum of the case): the bit force f_c = w_2 - hook load would be "
-                f"negative"
-            )
-        bit_force = w2 - hook
-    rotary_speed = None if args.rpm is None else parse_rotary_speed(args.rpm)
-    inlet_velocity = None if args.flow is None else parse_inlet_velocity(args.flow, case)
+    t_end = defaults.t_end if args.t_end is None else inputs.seconds(args.t_end, "--t-end")
+    dt = defaults.dt if args.dt is None else inputs.seconds(args.dt, "--dt")
+    bit_force = inputs.bit_force(case, args.wob, args.hook_load, ("--wob", "--hook-load"))
+    rotary_speed = None if args.rpm is None else inputs.rotary_speed(args.rpm, "--rpm")
+    inlet_velocity = None if args.flow is None else inputs.inlet_velocity(args.flow, case, "--flow")
     options = DynamicsOptions(
         dt=dt,
         t_end=t_end,

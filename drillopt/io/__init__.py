@@ -31,6 +31,7 @@ from drillopt.io.casefile import (
     save_case,
 )
 from drillopt.io.figures import new_figure
+from drillopt.io.inputs import QuantityLike, as_si
 from drillopt.io.units import Quantity, UnitError, describe_dimension, parse_quantity, to_unit, ureg
 
 __all__ = [
@@ -46,12 +47,14 @@ __all__ = [
     "Fluid",
     "HookLoadSupport",
     "Material",
+    "QuantityLike",
     "ModelOptions",
     "OperatingPoint",
     "Quantity",
     "Section",
     "Stabilizer",
     "UnitError",
+    "as_si",
     "builtin_cases",
     "case_to_dict",
     "describe_dimension",

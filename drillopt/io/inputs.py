@@ -1,0 +1,194 @@
+"""Setpoint and run inputs as a user gives them, read into SI once (the API and the CLI).
+
+Each reader takes text with units (``"100 kN"``, ``"22.5 klbf"``, ``"500 gpm"``, ``"2 rev/s"``,
+``"500 ms"``), a pint quantity, or a plain number (SI; for a rotary speed, rpm; for a time,
+seconds), and the name to blame in an error message: the API passes its argument's name
+(``wob``), the command line its option (``--wob``). A value is checked here and nowhere else.
+"""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+
+from drillopt.io.case import Case
+from drillopt.io.units import Quantity, UnitError, describe_dimension, parse_quantity
+
+#: what a quantity argument may be
+QuantityLike = str | Real | Quantity
+
+__all__ = [
+    "QuantityLike",
+    "as_si",
+    "bit_force",
+    "force",
+    "hook_load_sigma",
+    "inlet_velocity",
+    "rotary_speed",
+    "seconds",
+]
+
+
+def _plain_number(value: object) -> float | None:
+    """A plain number (or a string holding only one), else None."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, Real):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return None
+    return None
+
+
+def as_si(value: QuantityLike, dimension: str, name: str, example: str) -> float:
+    """The SI magnitude of a quantity given as text, a pint quantity or a plain SI number.
+
+    Parameters
+    ----------
+    value : str, pint.Quantity or float
+        ``"100 kN"``, ``ureg.Quantity(100, "kN")`` or ``1e5``.
+    dimension : str
+        The SI unit of the result (``"N"``, ``"m^3/s"``, ``"rad/s"``, ``"s"``).
+    name : str
+        The argument's (or option's) name, for error messages.
+    example : str
+        An example of a valid value, for error messages.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    UnitError
+        On a value of the wrong kind or dimension, or not finite.
+    """
+    if isinstance(value, Quantity):
+        try:
+            out = float(value.to(dimension).magnitude)
+        except Exception as exc:  # pint's DimensionalityError and friends
+            raise UnitError(
+                f"{name}: got {value!r}, expected a quantity with "
+                f"{describe_dimension(dimension)}, for example {example!r}"
+            ) from exc
+    elif isinstance(value, Real) and not isinstance(value, bool):
+        out = float(value)
+    elif isinstance(value, str):
+        out = parse_quantity(value, dimension, name, example=example)
+    else:
+        raise UnitError(
+            f"{name}: got {value!r}, expected a quantity ({example!r}) or a number in {dimension}"
+        )
+    if not math.isfinite(out):
+        raise UnitError(f"{name}: got {value!r}, expected a finite value, for example {example!r}")
+    return out
+
+
+def seconds(value: QuantityLike, name: str) -> float:
+    """A time > 0 in s: a plain number is seconds, otherwise a quantity with a time unit."""
+    plain = _plain_number(value)
+    out = plain if plain is not None else as_si(value, "s", name, "0.5 s")
+    if not (math.isfinite(out) and out > 0):
+        raise UnitError(f"{name}: got {value!r}, expected a time > 0 s, for example 0.5")
+    return out
+
+
+def force(value: QuantityLike, name: str, example: str = "100 kN") -> float:
+    """A force >= 0 in N."""
+    out = as_si(value, "N", name, example)
+    if out < 0:
+        raise UnitError(f"{name}: got {value!r}, expected a force >= 0, for example {example!r}")
+    return out
+
+
+def rotary_speed(value: QuantityLike, name: str = "rpm") -> float:
+    """A top-drive speed > 0 in rad/s: a plain number is rpm; otherwise any angular speed."""
+    plain = _plain_number(value)
+    if plain is not None:
+        # through the unit registry, so that 120 and "120 rpm" give the same bits
+        number = value.strip() if isinstance(value, str) else repr(plain)
+        out = parse_quantity(f"{number} rpm", "rad/s", name, example="120")
+    else:
+        out = as_si(value, "rad/s", name, "120 rpm")
+    if not out > 0:
+        raise UnitError(f"{name}: got {value!r}, expected a rotary speed > 0, for example 120")
+    return out
+
+
+def inlet_velocity(value: QuantityLike, case: Case, name: str = "flow") -> float:
+    """The inlet velocity U_i (m/s) of a flow rate (U_i = Q / A_i of the top section's bore) or
+    of a velocity given with its unit (``"1.5 m/s"``); a plain number is a flow rate in m^3/s."""
+    area = case.sections[0].inner_area
+    try:
+        out = as_si(value, "m^3/s", name, "500 gpm") / area
+    except UnitError as err_flow:
+        try:
+            out = as_si(value, "m/s", name, "1.5 m/s")
+        except UnitError:
+            raise UnitError(
+                f"{err_flow}; or an inlet velocity (units of m/s), for example '1.5 m/s'"
+            ) from None
+    if out < 0:
+        raise UnitError(f"{name}: got {value!r}, expected a flow rate >= 0, for example '500 gpm'")
+    return out
+
+
+def bit_force(
+    case: Case,
+    wob: QuantityLike | None = None,
+    hook_load: QuantityLike | None = None,
+    names: tuple[str, str] = ("wob", "hook_load"),
+) -> float | None:
+    """The bit force f_c (N) from a weight-on-bit or a mean hook load (f_c = w_2 - hook load,
+    docs/model.md section 8); None when neither is given (the case's).
+
+    Parameters
+    ----------
+    case : Case
+        Its ``hook_load.maximum`` is w_2.
+    wob, hook_load : quantity, optional
+        At most one.
+    names : (str, str)
+        The names of the two inputs in error messages.
+    """
+    if wob is not None and hook_load is not None:
+        raise UnitError(
+            f"{names[0]} and {names[1]}: got both ({wob!r}, {hook_load!r}), expected one of them"
+        )
+    if wob is not None:
+        return force(wob, names[0])
+    if hook_load is None:
+        return None
+    hook = force(hook_load, names[1], "978 kN")
+    w2 = case.hook_load.maximum
+    if hook > w2:
+        raise UnitError(
+            f"{names[1]}: got {hook_load!r}, expected at most w_2 = {w2 / 1e3:g} kN "
+            "(hook_load.maximum of the case): the bit force f_c = w_2 - hook load would be "
+            "negative"
+        )
+    return w2 - hook
+
+
+def hook_load_sigma(value: QuantityLike, w0: float, name: str = "sigma") -> float:
+    """The hook load's standard deviation (N): a force (``"5 kN"``), a share of the mean hook
+    load w_0 (``"0.5 %"``, ``"delta=0.005"``) or a number in N."""
+    if isinstance(value, str):
+        t = value.strip()
+        if t.endswith("%"):
+            try:
+                return float(t[:-1]) / 100.0 * w0
+            except ValueError as err:
+                raise UnitError(
+                    f"{name}: got {value!r}, expected a force ('5 kN') or '0.5 %'"
+                ) from err
+        if t.startswith("delta="):
+            try:
+                return float(t[6:]) * w0
+            except ValueError as err:
+                raise UnitError(f"{name}: got {value!r}, expected 'delta=0.005'") from err
+        value = t
+    return force(value, name, "5 kN")
