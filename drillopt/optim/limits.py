@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from drillopt.optim.registry import Registry
+
 if TYPE_CHECKING:
     from drillopt.optim.problem import Evaluation
 
@@ -175,35 +177,17 @@ class PumpPressure(LimitKind):
 
 
 #: the registered limit kinds, by name (:func:`register_limit`)
-LIMIT_KINDS: dict[str, LimitKind] = {}
+LIMIT_KINDS: Registry[LimitKind] = Registry("limit kind", "limit")
 
 
 def register_limit(kind: LimitKind) -> LimitKind:
-    """Register a limit kind under its name (once) and return it.
-
-    Raises
-    ------
-    ValueError
-        If a kind of that name is registered already.
-    """
-    if kind.name in LIMIT_KINDS:
-        raise ValueError(f"limit kind: {kind.name!r} is registered already")
-    LIMIT_KINDS[kind.name] = kind
-    return kind
+    """Register a limit kind under its name (once; ValueError otherwise) and return it."""
+    return LIMIT_KINDS.register(kind)
 
 
 def limit_kind(name: str) -> LimitKind:
-    """The registered limit kind called ``name``.
-
-    Raises
-    ------
-    KeyError
-        If no kind of that name is registered (the message lists the registered ones).
-    """
-    try:
-        return LIMIT_KINDS[name]
-    except KeyError:
-        raise KeyError(f"limit: got {name!r}, expected one of {', '.join(LIMIT_KINDS)}") from None
+    """The registered limit kind called ``name`` (KeyError listing the registered ones)."""
+    return LIMIT_KINDS.lookup(name)
 
 
 STICK_SLIP = register_limit(

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from drillopt.optim.limits import LimitArrays
+from drillopt.optim.registry import Registry
 
 #: relative width of the logistic smoothing of a chance constraint's indicator
 CHANCE_WIDTH = 0.02
@@ -213,35 +214,18 @@ class Deterministic(RiskMeasure):
 
 
 #: the registered risk measures, by name (:func:`register_risk_measure`)
-RISK_MEASURES: dict[str, RiskMeasure] = {}
+RISK_MEASURES: Registry[RiskMeasure] = Registry("risk measure", "form")
 
 
 def register_risk_measure(measure: RiskMeasure) -> RiskMeasure:
-    """Register a risk measure under its name (once) and return it.
-
-    Raises
-    ------
-    ValueError
-        If a measure of that name is registered already.
-    """
-    if measure.name in RISK_MEASURES:
-        raise ValueError(f"risk measure: {measure.name!r} is registered already")
-    RISK_MEASURES[measure.name] = measure
-    return measure
+    """Register a risk measure under its name (once; ValueError otherwise) and return it."""
+    return RISK_MEASURES.register(measure)
 
 
 def risk_measure(name: str) -> RiskMeasure:
-    """The registered risk measure called ``name`` (a limit's ``form``).
-
-    Raises
-    ------
-    KeyError
-        If no measure of that name is registered (the message lists the registered ones).
-    """
-    try:
-        return RISK_MEASURES[name]
-    except KeyError:
-        raise KeyError(f"form: got {name!r}, expected one of {', '.join(RISK_MEASURES)}") from None
+    """The registered risk measure called ``name``, a limit's ``form`` (KeyError listing the
+    registered ones)."""
+    return RISK_MEASURES.lookup(name)
 
 
 EXPECTATION = register_risk_measure(Expectation("expectation", "E[g] <= max"))
