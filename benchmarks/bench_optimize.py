@@ -35,11 +35,11 @@ def main() -> None:
     ap.add_argument("--nominal", action="store_true", help="the nominal problem instead")
     args = ap.parse_args()
 
-    from drillopt.cli.common import load_study_arg
     from drillopt.optim.problem import ScenarioEvaluator
     from drillopt.optim.run import optimize
+    from drillopt.optim.studyfile import load_study
 
-    study = load_study_arg(args.study)
+    study = load_study(args.study)
     t0 = time.perf_counter()
     ev = ScenarioEvaluator.from_study(study, nominal=args.nominal)
     build = time.perf_counter() - t0

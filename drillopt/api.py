@@ -7,7 +7,7 @@
     res = do.simulate(case, wob="100 kN", rpm=120)  # a Result (time series, metrics)
     mc = do.montecarlo(case, samples=64, sigma="5 kN", seed=1)
     study = do.load_study("studies/robust_vs_nominal.toml")
-    sol = do.optimize(study, robust=True)
+    sol = do.optimize(study)                       # robust; nominal=True for W_0 = w_0
     table = do.compare(study)
 
 Values with units are accepted where a quantity is asked for: a string (``"100 kN"``,
@@ -32,6 +32,7 @@ from drillopt.io.inputs import (
     rotary_speed,
     seconds,
 )
+from drillopt.io.inputs import window as read_window
 
 if TYPE_CHECKING:  # the stages are imported on use: ``import drillopt`` stays light
     from drillopt.dynamics.results import Result
@@ -118,6 +119,7 @@ def _options(**given: Any):
 def simulate(
     case: str | os.PathLike[str] | Case = "ritto2009",
     *,
+    refine: int = 1,
     wob: QuantityLike | None = None,
     hook_load: QuantityLike | None = None,
     rpm: QuantityLike | None = None,
@@ -138,6 +140,8 @@ def simulate(
     ----------
     case : str, path or Case
         The case (see :func:`load_case`); its setpoint is the default of each below.
+    refine : int
+        Multiply every section's element count by this factor.
     wob, hook_load : quantity, optional
         The bit force f_c (static weight-on-bit, ``"100 kN"``), or the mean hook load
         (f_c = w_2 - hook load); at most one.
@@ -145,7 +149,7 @@ def simulate(
         Top-drive speed: a plain number is rpm; or ``"2 rev/s"``, ``"12.6 rad/s"``.
     flow : quantity, optional
         Flow rate (``"500 gpm"``; U_i = Q / A_i of the top section) or inlet velocity
-        (``"1.5 m/s"``).
+        (``"1.5 m/s"``), with its unit: a plain number would be ambiguous and is refused.
     t_end, dt : quantity, optional
         Simulated time and time step (``"20 s"``, ``"2 ms"``, or seconds).
     method : {"newton", "fixed-point"}, optional
@@ -175,26 +179,32 @@ def simulate(
     SimulationError
         If the run diverges or a step does not converge (unless ``allow_unconverged``).
     """
-    from drillopt.dynamics.simulation import simulator
+    from drillopt.dynamics.simulation import simulate as run
 
-    c = load_case(case)
-    f_c = bit_force(c, wob, hook_load)
-    omega = None if rpm is None else rotary_speed(rpm)
-    u_in = None if flow is None else inlet_velocity(flow, c)
-    options = _options(
-        t_end=t_end, dt=dt, method=method, start=start, nonlinear=nonlinear, kinematics=kinematics
+    c = load_case(case, refine=refine)
+    return run(
+        c,
+        _options(
+            t_end=t_end,
+            dt=dt,
+            method=method,
+            start=start,
+            nonlinear=nonlinear,
+            kinematics=kinematics,
+        ),
+        bit_force=bit_force(c, wob, hook_load),
+        rotary_speed=None if rpm is None else rotary_speed(rpm),
+        inlet_velocity=None if flow is None else inlet_velocity(flow, c),
+        compiler="auto" if compile else None,
+        progress=progress,
+        stop_on_nonconvergence=not allow_unconverged,
     )
-    sim = simulator(c, options, compiler="auto" if compile else None)
-    sim.stop_on_nonconvergence = not allow_unconverged
-    res = sim.run(sim.parameters(f_c, omega, u_in), progress=progress)
-    res.attrs["build_time_s"] = sim.build_time_s
-    res.attrs["compile_time_s"] = sim.rollout.compile_time_s + sim.setup.compile_time_s
-    return res
 
 
 def montecarlo(
     case: str | os.PathLike[str] | Case = "ritto2009",
     *,
+    refine: int = 1,
     samples: int,
     sigma: QuantityLike,
     seed: int = 0,
@@ -227,6 +237,8 @@ def montecarlo(
     ----------
     case : str, path or Case
         The case (see :func:`load_case`).
+    refine : int
+        Multiply every section's element count by this factor.
     samples : int
         Number of realisations.
     sigma : quantity
@@ -264,7 +276,7 @@ def montecarlo(
     from drillopt.uq.montecarlo import run_montecarlo
     from drillopt.uq.study import MonteCarloStudy
 
-    c = load_case(case)
+    c = load_case(case, refine=refine)
     f_c = bit_force(c, wob, hook_load)
     f_c = c.operating_point.bit_force if f_c is None else f_c
     study = MonteCarloStudy(
@@ -280,7 +292,7 @@ def montecarlo(
         inlet_velocity=None if flow is None else inlet_velocity(flow, c),
         batch=batch,
         save_every=save_every,
-        window=None if window is None else tuple(as_si(w, "s", "window", "10 s") for w in window),
+        window=None if window is None else read_window(window),
     )
     return run_montecarlo(
         study,
@@ -308,20 +320,20 @@ def load_study(study: str | os.PathLike[str] | Study) -> Study:
 def optimize(
     study: str | os.PathLike[str] | Study,
     *,
-    robust: bool = True,
+    nominal: bool = False,
     solver: str = "ipopt",
     compile: bool = True,
     verbose: bool = False,
 ) -> SolveResult:
-    """The robust (or, with ``robust=False``, the nominal) setpoint of a study
+    """The robust (or, with ``nominal=True``, the nominal) setpoint of a study
     (``drillopt optimize``): max E[ROP] under its limits (docs/optimization.md).
 
     Parameters
     ----------
     study : str, path or Study
         The study (see :func:`load_study`).
-    robust : bool
-        The Beta hook load (True) or W_0 = w_0 exactly (False).
+    nominal : bool
+        W_0 = w_0 exactly (True), or the Beta hook load (False, the default).
     solver : {"ipopt", "scp"}
         Ipopt through CasADi, or sequential convex programming with cvxpy.
     compile : bool
@@ -338,7 +350,7 @@ def optimize(
 
     res, _ = solve(
         load_study(study),
-        nominal=not robust,
+        nominal=nominal,
         solver=solver,
         compiler="auto" if compile else None,
         verbose=verbose,
@@ -351,7 +363,7 @@ def compare(
     *,
     solver: str = "ipopt",
     workers: int | None = None,
-    grid: bool = True,
+    verify: bool = True,
     compile: bool = True,
     log: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
@@ -367,7 +379,7 @@ def compare(
         The solver of both problems.
     workers : int, optional
         Worker processes of the Monte Carlo sets.
-    grid : bool
+    verify : bool
         Run the verification grid.
     compile : bool
         Compile to C (cached); False: CasADi's virtual machine.
@@ -385,7 +397,7 @@ def compare(
         load_study(study),
         solver=solver,
         workers=workers,
-        verify=grid,
+        verify=verify,
         log=log,
         compiler="auto" if compile else None,
     )

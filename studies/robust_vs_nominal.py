@@ -36,19 +36,20 @@ def main(argv=None) -> int:
 
     import dataclasses
 
-    from drillopt.cli.common import json_clean, load_study_arg
-    from drillopt.cli.compare import compare_table
+    from drillopt.io.jsondata import json_clean
     from drillopt.optim.formulation import Formulation
     from drillopt.optim.plots import write_figures
     from drillopt.optim.problem import ScenarioEvaluator
+    from drillopt.optim.report import compare_table
     from drillopt.optim.run import compare, optimize
+    from drillopt.optim.studyfile import load_study
 
     def log(msg):
         print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
 
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    study = load_study_arg(args.study)
+    study = load_study(args.study)
     cmp = compare(study, workers=args.workers, verify=not args.no_grid, log=log)
     report = [compare_table(cmp), ""]
     sc = study.scenarios

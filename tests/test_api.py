@@ -14,7 +14,14 @@ import pytest
 
 import drillopt as do
 from drillopt.cli import main
-from drillopt.io.inputs import as_si, bit_force, hook_load_sigma, inlet_velocity, rotary_speed
+from drillopt.io.inputs import (
+    as_si,
+    bit_force,
+    hook_load_sigma,
+    inlet_velocity,
+    rotary_speed,
+    window,
+)
 
 pytestmark = pytest.mark.usefixtures("private_codegen_cache")
 
@@ -43,7 +50,11 @@ def test_quantities_in_any_form_give_the_same_si_value():
 def test_flow_as_a_rate_or_a_velocity(case):
     area = case.sections[0].inner_area
     assert inlet_velocity("1.5 m/s", case) == 1.5
-    assert inlet_velocity(1.5 * area, case) == pytest.approx(1.5, rel=1e-15)
+    q = do.ureg.Quantity(1.5 * area, "m^3/s")
+    assert inlet_velocity(q, case) == pytest.approx(1.5, rel=1e-15)
+    # a plain number could be a rate or a velocity: refused, not guessed
+    with pytest.raises(do.UnitError, match="flow: got 1.5, expected a flow rate"):
+        inlet_velocity(1.5, case)
     assert inlet_velocity("500 gpm", case) == pytest.approx(500 * 3.785411784e-3 / 60 / area)
 
 
@@ -62,6 +73,17 @@ def test_sigma_as_a_force_or_a_share_of_the_mean():
     assert hook_load_sigma("0.5 %", 1e6) == pytest.approx(5e3)
     assert hook_load_sigma("delta=0.005", 1e6) == pytest.approx(5e3)
     assert hook_load_sigma(5e3, 978e3) == 5e3
+    for bad in ("-5 %", "0 kN", -1.0):
+        with pytest.raises(do.UnitError, match="expected a standard deviation > 0"):
+            hook_load_sigma(bad, 978e3)
+
+
+def test_window_reads_times_from_zero():
+    assert window(("0", "5 s")) == (0.0, 5.0)
+    assert window((2, "3000 ms")) == (2.0, 3.0)
+    for bad in (("5", "2"), ("-1", "2"), (1,), "10"):
+        with pytest.raises(do.UnitError, match="window: got"):
+            window(bad)
 
 
 @pytest.mark.parametrize(
@@ -85,7 +107,12 @@ def test_bad_values_are_named(case, kwargs, message):
 def test_units_and_si_give_the_same_run(case):
     a = do.simulate(case, wob="100 kN", rpm=120, flow="1.5 m/s", t_end="1 s", dt="2 ms")
     b = do.simulate(
-        case, wob=1e5, rpm="120 rpm", flow=1.5 * case.sections[0].inner_area, t_end=1.0, dt=0.002
+        case,
+        wob=1e5,
+        rpm="120 rpm",
+        flow=do.ureg.Quantity(1.5 * case.sections[0].inner_area, "m^3/s"),
+        t_end=1.0,
+        dt=0.002,
     )
     assert isinstance(a, do.Result)
     assert _same(a.metrics(), b.metrics())

@@ -232,8 +232,12 @@ def test_progress_redraws_the_line_on_a_terminal_only(monkeypatch):
     ]
     assert _positions(drawn["log"]) == ["0.000/4.000", "4.000/4.000"]
     for text in drawn.values():
-        assert text.endswith("\n") and text.count("\n") == 1
+        assert text.endswith("\n")
         assert "100.0%" in _records(text)[-1] and " s [" in _records(text)[-1]
+    # the terminal's redraws overwrite one line; the log's stand on lines of their own
+    assert drawn["terminal"].count("\n") == 1
+    assert "\r" not in drawn["log"]
+    assert drawn["log"].count("\n") == len(_records(drawn["log"])) == 2
 
 
 def test_progress_silent_when_quiet_or_short():

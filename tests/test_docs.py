@@ -11,8 +11,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 #: what the package, the README, the studies and the benchmarks may not cite
@@ -28,8 +26,7 @@ def _sources() -> list[Path]:
 
 
 def test_mkdocs_builds_in_strict_mode(tmp_path):
-    pytest.importorskip("mkdocs")
-    pytest.importorskip("mkdocstrings")
+    # mkdocs, mkdocstrings and pymdown-extensions come with the test extra: a missing one fails
     proc = subprocess.run(
         [sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(tmp_path / "site")],
         cwd=ROOT,

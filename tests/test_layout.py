@@ -75,10 +75,24 @@ def test_no_private_name_is_imported_from_another_module(folder):
     assert not found, found
 
 
+def _lazy_exports(tree: ast.AST, package: str) -> set[str]:
+    """The submodules a package's ``lazy_loader.attach(..., submod_attrs={...})`` loads."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and ast.unparse(node.func).endswith("attach"):
+            for kw in node.keywords:
+                if kw.arg == "submod_attrs" and isinstance(kw.value, ast.Dict):
+                    out |= {f"{package}.{k.value}" for k in kw.value.keys}
+    return out
+
+
 def _graph() -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {name: set() for name in MODULES}
     for name, p in MODULES.items():
-        for mod, names in _imports(ast.parse(p.read_text()), name):
+        tree = ast.parse(p.read_text())
+        if p.name == "__init__.py":  # a lazy re-export is an import on first use
+            graph[name] |= _lazy_exports(tree, name) & set(MODULES)
+        for mod, names in _imports(tree, name):
             if mod not in MODULES:
                 continue
             targets = {f"{mod}.{n}" for n in names if f"{mod}.{n}" in MODULES}

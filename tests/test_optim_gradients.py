@@ -69,7 +69,6 @@ from drillopt.io.casefile import load_case
 from drillopt.optim.formulation import Formulation
 from drillopt.optim.limits import LIMIT_KINDS
 from drillopt.optim.problem import (
-    CRITICAL_FLOW_MARGIN,
     ScenarioEvaluator,
     study_critical_bit_force,
     study_model,
@@ -85,7 +84,7 @@ from drillopt.optim.risk import RISK_MEASURES
 from drillopt.optim.rules import common_uniforms, gauss_scenarios, sample_scenarios
 from drillopt.optim.study import Limit
 from drillopt.optim.studyfile import load_study
-from drillopt.reduced.critical import CriticalBitForce
+from drillopt.reduced.critical import CRITICAL_FLOW_MARGIN, CriticalBitForce
 from drillopt.reduced.model import build_model
 from drillopt.reduced.prestress import critical_bit_force
 from drillopt.uq.laws import HookLoadBeta
@@ -902,6 +901,24 @@ def test_evaluation_shares_the_model_and_critical_force_of_the_study(model):
     assert own is not crit
     np.testing.assert_array_equal(own.coef, crit.coef)
     assert study_model(bare) is not model
+
+
+def test_a_changed_study_does_not_reuse_a_stale_model_or_fit(model):
+    """A study changed after loading (another case, a wider flow range) gets its own model and
+    fit instead of the ones its loading built."""
+    study = short_study("gauss")
+    crit = CriticalBitForce(model, study.inlet_velocity.upper * CRITICAL_FLOW_MARGIN)
+    other_case = dataclasses.replace(
+        study.case, fluid=dataclasses.replace(study.case.fluid, density=1300.0)
+    )
+    moved = _LoadedStudy(dataclasses.replace(study, case=other_case), model, crit)
+    assert study_model(moved) is not model and study_model(moved).case == other_case
+    assert study_critical_bit_force(moved) is not crit
+    wider = dataclasses.replace(
+        study, inlet_velocity=dataclasses.replace(study.inlet_velocity, upper=3.5)
+    )
+    fit = study_critical_bit_force(_LoadedStudy(wider, model, crit))
+    assert fit is not crit and fit.u_max == 3.5 * CRITICAL_FLOW_MARGIN
 
 
 # ------------------------------------------------------------------------------------------------

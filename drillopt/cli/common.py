@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from collections.abc import Callable
 from typing import TextIO
@@ -66,6 +65,35 @@ class Progress:
         self.close()
 
 
+class LogLines:
+    """A stream for a bar drawn into a log or a pipe: each redraw on a line of its own.
+
+    tqdm starts every redraw with a carriage return, which overwrites the line on a terminal
+    but leaves a log with one ever longer line; here a carriage return ends the line instead.
+    """
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+        self.at_line_start = True
+
+    def write(self, text: str) -> int:
+        """Write ``text`` with its carriage returns as line ends (no empty lines)."""
+        out = []
+        for ch in text.replace("\r", "\n"):
+            if ch == "\n":
+                if not self.at_line_start:
+                    out.append(ch)
+                self.at_line_start = True
+            else:
+                out.append(ch)
+                self.at_line_start = False
+        return self.stream.write("".join(out))
+
+    def flush(self) -> None:
+        """Flush the underlying stream."""
+        self.stream.flush()
+
+
 def progress(
     total: float,
     unit: str,
@@ -80,9 +108,9 @@ def progress(
     """A progress bar for a verb: percentage, position, elapsed and remaining time, rate.
 
     On a terminal the line is redrawn in place every :data:`TERMINAL_INTERVAL_S` at most. On
-    anything else (a log file, a pipe) tqdm still separates its redraws by carriage returns, so
-    they are spaced :data:`LOG_INTERVAL_S` apart: a log of a long study shows its progress every
-    few seconds, not a flood of updates. :meth:`Progress.close` draws the last state and ends the
+    anything else (a log file, a pipe) each redraw is a line of its own (:class:`LogLines`),
+    spaced :data:`LOG_INTERVAL_S` apart: a log of a long study shows its progress every few
+    seconds, not a flood of updates. :meth:`Progress.close` draws the last state and ends the
     line.
 
     Parameters
@@ -117,7 +145,7 @@ def progress(
         initial=initial,
         desc=desc,
         unit=f" {unit}",
-        file=stream,
+        file=stream if terminal else LogLines(stream),
         disable=quiet,
         delay=PROGRESS_DELAY_S if delay is None else delay,
         mininterval=TERMINAL_INTERVAL_S if terminal else LOG_INTERVAL_S,
@@ -129,34 +157,6 @@ def progress(
         ),
     )
     return Progress(bar)
-
-
-def finite_or_none(value: object) -> object:
-    """``value``, or None for a non-finite float (JSON has no NaN or infinity)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def json_clean(obj: object) -> object:
-    """``obj`` with NumPy arrays and scalars as lists and numbers, non-finite floats as None
-    (for ``json.dumps(..., allow_nan=False)``)."""
-    if isinstance(obj, dict):
-        return {k: json_clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_clean(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if hasattr(obj, "tolist"):
-        return json_clean(obj.tolist())
-    return obj
-
-
-def load_study_arg(path: str):
-    """The study file ``path``, validated once (its model and critical bit force included)."""
-    from drillopt.optim.studyfile import load_study
-
-    return load_study(path)
 
 
 def say_to_stderr(quiet: bool) -> Callable[[str], None]:
@@ -211,4 +211,46 @@ def add_case_arguments(parser: argparse.ArgumentParser) -> None:
         default=1,
         metavar="K",
         help="multiply every section's element count by K",
+    )
+
+
+def add_setpoint_arguments(parser: argparse.ArgumentParser, run: str = "simulated time") -> None:
+    """--t-end, --dt, --wob | --hook-load, --rpm, --flow and --method: the setpoint and the
+    time integration of a run, read by :mod:`drillopt.io.inputs` (defaults: the case's
+    setpoint and :class:`~drillopt.dynamics.system.DynamicsOptions`)."""
+    from drillopt.dynamics.system import METHODS, DynamicsOptions
+
+    d = DynamicsOptions()
+    parser.add_argument("--t-end", metavar="S", help=f"{run}, s (default {d.t_end:g})")
+    parser.add_argument("--dt", metavar="S", help=f"time step, s (default {d.dt:g})")
+    wob = parser.add_mutually_exclusive_group()
+    wob.add_argument(
+        "--wob",
+        metavar="VALUE",
+        help="bit force f_c (static weight-on-bit), a force: '100 kN', '22.5 klbf' "
+        "(default: the case's)",
+    )
+    wob.add_argument(
+        "--hook-load",
+        metavar="VALUE",
+        help="mean hook load w_0, a force ('978 kN'): sets f_c = w_2 - hook load (w_2: the "
+        "case's hook_load.maximum)",
+    )
+    parser.add_argument(
+        "--rpm",
+        metavar="VALUE",
+        help="top-drive speed: a plain number is rpm (120); or an angular speed with its unit "
+        "('2 rev/s', '12.6 rad/s') (default: the case's)",
+    )
+    parser.add_argument(
+        "--flow",
+        metavar="VALUE",
+        help="flow rate ('500 gpm', '1900 L/min'; U_i = Q / A_i of the top section) or inlet "
+        "velocity ('1.5 m/s') (default: the case's)",
+    )
+    parser.add_argument(
+        "--method",
+        choices=METHODS,
+        default=d.method,
+        help=f"correction of the nonlinear forces per step (default {d.method})",
     )

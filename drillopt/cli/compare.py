@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from drillopt.cli.common import emit, json_clean, load_study_arg, say_to_stderr
+from drillopt.cli.common import emit, say_to_stderr
+from drillopt.io.jsondata import json_clean
+from drillopt.optim.report import compare_table
+from drillopt.optim.studyfile import load_study
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
     from drillopt.optim.run import compare
 
-    study = load_study_arg(args.study)
+    study = load_study(args.study)
     say = say_to_stderr(args.quiet)
     cmp = compare(
         study,
@@ -27,45 +30,6 @@ def cmd_compare(args: argparse.Namespace) -> int:
     emit(json_clean(cmp), args, lambda: compare_table(cmp))
     ok = cmp["nominal"]["solver_success"] and cmp["robust"]["solver_success"]
     return 0 if ok else 1
-
-
-def compare_table(cmp: dict) -> str:
-    rows = [
-        ("bit force (kN)", "wob_kn", "{:.2f}"),
-        ("top drive (rpm)", "rpm", "{:.1f}"),
-        ("flow (L/min)", "flow_l_per_min", "{:.0f}"),
-        ("E[ROP] out of sample (m/h)", "expected_rop_m_per_h", "{:.3f}"),
-        ("P(severity > limit)", "p_stick_slip", "{:.3f}"),
-        ("P(WOBmax > f_c,cr)", "p_buckling", "{:.3f}"),
-        ("hole-cleaning margin", "hole_cleaning_margin", "{:.4f}"),
-        ("pump margin (MPa)", "pump_margin_pa", "{:.3f}"),
-        ("solver status", "solver_status", "{}"),
-    ]
-    oos = cmp["robust"]["out_of_sample"]
-    lines = [
-        f"{cmp['study']}: nominal vs robust ({cmp['solver']}), out of sample on "
-        f"{oos['samples']} draws, seed {oos['seed']}",
-        "| quantity | nominal | robust |",
-        "|---|---|---|",
-    ]
-    for label, key, fmt in rows:
-        a, b = cmp["nominal"][key], cmp["robust"][key]
-        if key == "pump_margin_pa":
-            a, b = a / 1e6, b / 1e6
-        lines.append(f"| {label} | {fmt.format(a)} | {fmt.format(b)} |")
-    if "verification" in cmp:
-        v = cmp["verification"]
-        lines.append("")
-        lines.append(
-            f"verification: {v['grid_shape']} grid + {v['slice_shape']} slice, "
-            f"{v['simulations']} simulations: "
-            + (
-                "a grid point beats the optimum"
-                if v["any_grid_point_beats_optimum"]
-                else "no grid point beats the robust optimum"
-            )
-        )
-    return "\n".join(lines)
 
 
 def add_parser(sub) -> None:

@@ -11,11 +11,12 @@ from typing import Any
 from drillopt.cli.common import (
     add_case_arguments,
     add_model_arguments,
-    json_clean,
+    add_setpoint_arguments,
     load_case_arg,
     progress,
 )
 from drillopt.io import inputs
+from drillopt.io.jsondata import json_clean
 
 EPILOG = """\
 examples:
@@ -107,18 +108,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
     bit_force = case.operating_point.bit_force if bit_force is None else bit_force
     rotary_speed = None if args.rpm is None else inputs.rotary_speed(args.rpm, "--rpm")
     inlet_velocity = None if args.flow is None else inputs.inlet_velocity(args.flow, case, "--flow")
-    if args.samples < 1:
-        raise UnitError(f"--samples: got {args.samples}, expected an integer >= 1")
     w0 = case.hook_load.maximum - bit_force
     sigma = inputs.hook_load_sigma(args.sigma, w0, "--sigma")
-    window = (
-        None
-        if args.window is None
-        else (
-            inputs.seconds(args.window[0], "--window"),
-            inputs.seconds(args.window[1], "--window"),
-        )
-    )
+    window = None if args.window is None else inputs.window(args.window, "--window")
     if args.resume and not args.store:
         raise UnitError("--resume: got no --store, expected the store of the study to resume")
     options = DynamicsOptions(
@@ -216,9 +208,6 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
 
 def add_parser(sub: Any) -> None:
     """Register ``montecarlo`` on the sub-parsers (what ``add_subparsers`` returned)."""
-    from drillopt.dynamics.system import DynamicsOptions
-
-    d = DynamicsOptions()
     s = sub.add_parser(
         "montecarlo",
         help="Monte Carlo study of the random weight-on-hook: envelopes, dispersions, store",
@@ -251,16 +240,7 @@ def add_parser(sub: Any) -> None:
     )
     s.add_argument("--store", metavar="PATH", help="Zarr directory the results stream to")
     s.add_argument("--resume", action="store_true", help="continue the study in --store")
-    s.add_argument("--t-end", metavar="S", help=f"simulated time per run, s (default {d.t_end:g})")
-    s.add_argument("--dt", metavar="S", help=f"time step, s (default {d.dt:g})")
-    wob = s.add_mutually_exclusive_group()
-    wob.add_argument("--wob", metavar="VALUE", help="bit force f_c ('100 kN'); default the case's")
-    wob.add_argument("--hook-load", metavar="VALUE", help="mean hook load w_0 ('978 kN')")
-    s.add_argument("--rpm", metavar="VALUE", help="top-drive speed (rpm, or with a unit)")
-    s.add_argument("--flow", metavar="VALUE", help="flow rate ('500 gpm') or inlet velocity")
-    s.add_argument(
-        "--method", choices=("newton", "fixed-point"), default=d.method, help="correction"
-    )
+    add_setpoint_arguments(s, run="simulated time per run")
     add_model_arguments(s)
     s.add_argument("--batch", type=int, default=16, metavar="B", help="realisations per batch")
     s.add_argument(

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from drillopt.cli.common import emit, json_clean, load_study_arg, say_to_stderr
+from drillopt.cli.common import emit, say_to_stderr
+from drillopt.io.jsondata import json_clean
+from drillopt.optim.studyfile import load_study
 
 
 def solve_text(res) -> str:
@@ -34,7 +36,7 @@ def solve_text(res) -> str:
 def cmd_optimize(args: argparse.Namespace) -> int:
     from drillopt.optim.run import optimize
 
-    study = load_study_arg(args.study)
+    study = load_study(args.study)
     say = say_to_stderr(args.quiet)
     nominal = bool(args.nominal)
     say(f"building and compiling the {'nominal' if nominal else 'robust'} problem of {study.name}")

@@ -11,12 +11,13 @@ from typing import TYPE_CHECKING, Any
 from drillopt.cli.common import (
     add_case_arguments,
     add_model_arguments,
-    finite_or_none,
+    add_setpoint_arguments,
     load_case_arg,
     progress,
 )
 from drillopt.io import inputs
 from drillopt.io.case import Case
+from drillopt.io.jsondata import finite_or_none
 
 if TYPE_CHECKING:
     from drillopt.dynamics.results import Result
@@ -161,7 +162,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         kinematics=args.kinematics,
     )
 
-    from drillopt.dynamics.simulation import SimulationError, simulator
+    from drillopt.dynamics.simulation import SimulationError, simulate
 
     quiet = args.quiet
     if not quiet:
@@ -172,34 +173,39 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
-    sim = simulator(case, options, compiler=None if args.no_compile else "auto")
-    sim.stop_on_nonconvergence = not args.allow_unconverged
-    p = sim.parameters(bit_force, rotary_speed, inlet_velocity)
     bar = progress(t_end, "s", desc="simulated", decimals=3, quiet=quiet)
     try:
         with bar:  # ends the bar's line before an error message, or on Ctrl-C
-            res = sim.run(p, progress=bar)
+            res = simulate(
+                case,
+                options,
+                bit_force=bit_force,
+                rotary_speed=rotary_speed,
+                inlet_velocity=inlet_velocity,
+                compiler=None if args.no_compile else "auto",
+                progress=bar,
+                stop_on_nonconvergence=not args.allow_unconverged,
+            )
     except SimulationError as err:
         msg = f"drillopt simulate: error: {err}"
         if args.out and err.result is not None:
-            err.result.attrs["build_time_s"] = sim.build_time_s
             err.result.attrs["error"] = str(err)
             err.result.save(args.out)
             msg += f"\npartial result ({err.result.steps} steps, to t = {err.result.t_end:g} s) "
             msg += f"written to {args.out}"
         print(msg, file=sys.stderr)
         return 2
-    res.attrs["build_time_s"] = sim.build_time_s
-    res.attrs["compile_time_s"] = sim.rollout.compile_time_s + sim.setup.compile_time_s
     if args.out:
         res.save(args.out)
     if args.plot:
         from drillopt.io.units import to_unit
 
+        a = res.attrs
         res.plot(
             args.plot,
-            title=f"{case.name}: f_c = {p[0] / 1e3:.1f} kN, "
-            f"{to_unit(p[2], 'rad/s', 'rpm'):.0f} rpm, U_i = {p[1]:.3g} m/s",
+            title=f"{case.name}: f_c = {a['bit_force_n'] / 1e3:.1f} kN, "
+            f"{to_unit(a['rotary_speed_rad_per_s'], 'rad/s', 'rpm'):.0f} rpm, "
+            f"U_i = {a['inlet_velocity_m_per_s']:.3g} m/s",
         )
     report = simulate_report(res, case, args)
     if args.json:
@@ -211,7 +217,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def add_parser(sub: Any) -> None:
     """Register ``simulate`` on the ``drillopt`` sub-parsers (what ``add_subparsers`` returned)."""
-    from drillopt.dynamics.system import DynamicsOptions
+    from drillopt.dynamics.system import STARTS, DynamicsOptions
 
     d = DynamicsOptions()
     s = sub.add_parser(
@@ -223,42 +229,10 @@ def add_parser(sub: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_case_arguments(s)
-    s.add_argument("--t-end", metavar="S", help=f"simulated time, s (default {d.t_end:g})")
-    s.add_argument("--dt", metavar="S", help=f"time step, s (default {d.dt:g})")
-    wob = s.add_mutually_exclusive_group()
-    wob.add_argument(
-        "--wob",
-        metavar="VALUE",
-        help="bit force f_c (static weight-on-bit), a force: '100 kN', '22.5 klbf' "
-        "(default: the case's)",
-    )
-    wob.add_argument(
-        "--hook-load",
-        metavar="VALUE",
-        help="hook load, a force ('978 kN'): sets f_c = w_2 - hook load (w_2: the case's "
-        "hook_load.maximum)",
-    )
-    s.add_argument(
-        "--rpm",
-        metavar="VALUE",
-        help="top-drive speed: a plain number is rpm (120); or an angular speed with its unit "
-        "('2 rev/s', '12.6 rad/s') (default: the case's)",
-    )
-    s.add_argument(
-        "--flow",
-        metavar="VALUE",
-        help="flow rate ('500 gpm', '1900 L/min'; U_i = Q / A_i of the top section) or inlet "
-        "velocity ('1.5 m/s') (default: the case's)",
-    )
-    s.add_argument(
-        "--method",
-        choices=("newton", "fixed-point"),
-        default=d.method,
-        help=f"correction of the nonlinear forces per step (default {d.method})",
-    )
+    add_setpoint_arguments(s)
     s.add_argument(
         "--start",
-        choices=("seed", "steady"),
+        choices=STARTS,
         default=d.start,
         help=f"initial state (default {d.start}; docs/model.md section 6)",
     )

@@ -5,45 +5,51 @@ the compiled rollout, the simulator and its results.
 :func:`simulator` builds the reusable :class:`Simulator` (its setpoints are Function inputs).
 """
 
-from drillopt.dynamics.compile import CompiledFunction, cache_dir, compiled, find_compiler
-from drillopt.dynamics.forces import bit_rock, contact, steady_rop
-from drillopt.dynamics.newmark import SymbolicSystem, build_functions
-from drillopt.dynamics.plots import plot_time_series
-from drillopt.dynamics.reference import NumpyReference
-from drillopt.dynamics.results import Result, series_metrics, stick_slip_metrics
-from drillopt.dynamics.simulation import SimulationError, Simulator, simulate, simulator
-from drillopt.dynamics.system import (
-    METHODS,
-    PARAMETERS,
-    STARTS,
-    DynamicsOptions,
-    ReducedSystem,
-    reduced_system,
-)
+import lazy_loader
 
-__all__ = [
-    "METHODS",
-    "PARAMETERS",
-    "STARTS",
-    "CompiledFunction",
-    "DynamicsOptions",
-    "NumpyReference",
-    "ReducedSystem",
-    "Result",
-    "SimulationError",
-    "Simulator",
-    "SymbolicSystem",
-    "bit_rock",
-    "build_functions",
-    "cache_dir",
-    "compiled",
-    "contact",
-    "find_compiler",
-    "plot_time_series",
-    "reduced_system",
-    "series_metrics",
-    "simulate",
-    "simulator",
-    "steady_rop",
-    "stick_slip_metrics",
-]
+# names are imported on first use: importing a stage costs nothing until then
+__getattr__, __dir__, __all__ = lazy_loader.attach(
+    __name__,
+    submod_attrs={
+        "compile": [
+            "CompiledFunction",
+            "cache_dir",
+            "compiled",
+            "find_compiler",
+        ],
+        "forces": [
+            "bit_rock",
+            "contact",
+            "steady_rop",
+        ],
+        "newmark": [
+            "SymbolicSystem",
+            "build_functions",
+        ],
+        "plots": [
+            "plot_time_series",
+        ],
+        "reference": [
+            "NumpyReference",
+        ],
+        "results": [
+            "Result",
+            "series_metrics",
+            "stick_slip_metrics",
+        ],
+        "simulation": [
+            "SimulationError",
+            "Simulator",
+            "simulate",
+            "simulator",
+        ],
+        "system": [
+            "METHODS",
+            "PARAMETERS",
+            "STARTS",
+            "DynamicsOptions",
+            "ReducedSystem",
+            "reduced_system",
+        ],
+    },
+)

@@ -345,6 +345,7 @@ def simulate(
     compiler: str | None = "auto",
     progress: Callable[[float, float], None] | None = None,
     keep_states: bool = False,
+    stop_on_nonconvergence: bool = True,
 ) -> Result:
     """Simulate ``case`` (docs/model.md sections 6-7) and return a
     :class:`~drillopt.dynamics.results.Result`.
@@ -367,14 +368,30 @@ def simulate(
         Called with (simulated time, end time) after each chunk.
     keep_states : bool
         Keep the modal states in the Result.
+    stop_on_nonconvergence : bool
+        Stop (SimulationError) at the first step whose correction did not converge; False:
+        keep going and flag the steps.
 
     Returns
     -------
     Result
+        With the build and compile times in its attrs.
+
+    Raises
+    ------
+    SimulationError
+        On divergence (or non-convergence, unless allowed); its ``result`` holds the steps
+        computed before, with the build time.
     """
     sim = simulator(case, options, model, compiler)
+    sim.stop_on_nonconvergence = stop_on_nonconvergence
     p = sim.parameters(bit_force, rotary_speed, inlet_velocity, hook_load_deviation)
-    res = sim.run(p, progress=progress, keep_states=keep_states)
+    try:
+        res = sim.run(p, progress=progress, keep_states=keep_states)
+    except SimulationError as err:
+        if err.result is not None:
+            err.result.attrs["build_time_s"] = sim.build_time_s
+        raise
     res.attrs["build_time_s"] = sim.build_time_s
     res.attrs["compile_time_s"] = sim.rollout.compile_time_s + sim.setup.compile_time_s
     return res

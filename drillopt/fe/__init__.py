@@ -8,50 +8,49 @@ derives the full nonlinear forces f_ke, f_se and :mod:`drillopt.fe.nonlinear_ref
 recomputes their energies by brute force.
 """
 
-from drillopt.fe.assembly import FEModel, assemble
-from drillopt.fe.elements import ElementPatterns, element_patterns, shear_parameter
-from drillopt.fe.fluid import FluidState, annulus_area, fluid_state
-from drillopt.fe.mesh import (
-    AXIAL_COMPONENTS,
-    DOF,
-    LATERAL_COMPONENTS,
-    NDOF_NODE,
-    TORSIONAL_COMPONENTS,
-    Mesh,
-    build_mesh,
-)
-from drillopt.fe.nonlinear import (
-    NonlinearData,
-    NonlinearFunctions,
-    nonlinear_data,
-    nonlinear_functions,
-)
-from drillopt.fe.shape import gauss_points, shape_rows
-from drillopt.fe.symbolic import SymbolicEnergies, symbolic_energies, symbolic_matrices
+import lazy_loader
 
-__all__ = [
-    "AXIAL_COMPONENTS",
-    "DOF",
-    "LATERAL_COMPONENTS",
-    "NDOF_NODE",
-    "TORSIONAL_COMPONENTS",
-    "ElementPatterns",
-    "FEModel",
-    "FluidState",
-    "Mesh",
-    "NonlinearData",
-    "NonlinearFunctions",
-    "SymbolicEnergies",
-    "annulus_area",
-    "assemble",
-    "build_mesh",
-    "element_patterns",
-    "fluid_state",
-    "gauss_points",
-    "nonlinear_data",
-    "nonlinear_functions",
-    "shape_rows",
-    "shear_parameter",
-    "symbolic_energies",
-    "symbolic_matrices",
-]
+# names are imported on first use: importing a stage costs nothing until then
+__getattr__, __dir__, __all__ = lazy_loader.attach(
+    __name__,
+    submod_attrs={
+        "assembly": [
+            "FEModel",
+            "assemble",
+        ],
+        "elements": [
+            "ElementPatterns",
+            "element_patterns",
+            "shear_parameter",
+        ],
+        "fluid": [
+            "FluidState",
+            "annulus_area",
+            "fluid_state",
+        ],
+        "mesh": [
+            "AXIAL_COMPONENTS",
+            "DOF",
+            "LATERAL_COMPONENTS",
+            "NDOF_NODE",
+            "TORSIONAL_COMPONENTS",
+            "Mesh",
+            "build_mesh",
+        ],
+        "nonlinear": [
+            "NonlinearData",
+            "NonlinearFunctions",
+            "nonlinear_data",
+            "nonlinear_functions",
+        ],
+        "shape": [
+            "gauss_points",
+            "shape_rows",
+        ],
+        "symbolic": [
+            "SymbolicEnergies",
+            "symbolic_energies",
+            "symbolic_matrices",
+        ],
+    },
+)

@@ -5,64 +5,55 @@ what was expected); values carry units (``"100 rpm"``, ``"9 in"``, ``"220 klbf"`
 in SI. The file format is described in ``docs/reference/case-file.md``.
 """
 
-from drillopt.io.case import (
-    KINEMATICS,
-    Basis,
-    BitRock,
-    Borehole,
-    Case,
-    Contact,
-    Damping,
-    Excitation,
-    Fluid,
-    HookLoadSupport,
-    Material,
-    ModelOptions,
-    OperatingPoint,
-    Section,
-    Stabilizer,
-)
-from drillopt.io.casefile import (
-    CaseError,
-    builtin_cases,
-    case_to_dict,
-    load_case,
-    mesh_nodes,
-    save_case,
-)
-from drillopt.io.figures import new_figure
-from drillopt.io.inputs import QuantityLike, as_si
-from drillopt.io.units import Quantity, UnitError, describe_dimension, parse_quantity, to_unit, ureg
+import lazy_loader
 
-__all__ = [
-    "KINEMATICS",
-    "Basis",
-    "BitRock",
-    "Borehole",
-    "Case",
-    "CaseError",
-    "Contact",
-    "Damping",
-    "Excitation",
-    "Fluid",
-    "HookLoadSupport",
-    "Material",
-    "QuantityLike",
-    "ModelOptions",
-    "OperatingPoint",
-    "Quantity",
-    "Section",
-    "Stabilizer",
-    "UnitError",
-    "as_si",
-    "builtin_cases",
-    "case_to_dict",
-    "describe_dimension",
-    "load_case",
-    "mesh_nodes",
-    "new_figure",
-    "parse_quantity",
-    "save_case",
-    "to_unit",
-    "ureg",
-]
+# names are imported on first use: importing a stage costs nothing until then
+__getattr__, __dir__, __all__ = lazy_loader.attach(
+    __name__,
+    submod_attrs={
+        "case": [
+            "KINEMATICS",
+            "Basis",
+            "BitRock",
+            "Borehole",
+            "Case",
+            "Contact",
+            "Damping",
+            "Excitation",
+            "Fluid",
+            "HookLoadSupport",
+            "Material",
+            "ModelOptions",
+            "OperatingPoint",
+            "Section",
+            "Stabilizer",
+        ],
+        "casefile": [
+            "CaseError",
+            "builtin_cases",
+            "case_to_dict",
+            "load_case",
+            "mesh_nodes",
+            "save_case",
+        ],
+        "jsondata": [
+            "finite_or_none",
+            "json_clean",
+        ],
+        "figures": [
+            "new_figure",
+        ],
+        "inputs": [
+            "QuantityLike",
+            "as_si",
+        ],
+        "units": [
+            "Quantity",
+            "UnitError",
+            "describe_dimension",
+            "parse_quantity",
+            "to_unit",
+            "ureg",
+        ],
+    },
+)

@@ -26,6 +26,7 @@ __all__ = [
     "inlet_velocity",
     "rotary_speed",
     "seconds",
+    "window",
 ]
 
 
@@ -96,6 +97,22 @@ def seconds(value: QuantityLike, name: str) -> float:
     return out
 
 
+def window(value: tuple[QuantityLike, QuantityLike], name: str = "window") -> tuple[float, float]:
+    """A time window (t_a, t_b) in s, 0 <= t_a < t_b; plain numbers are seconds (whether it
+    fits the run is the study's to check)."""
+    try:
+        t_a, t_b = value
+    except (TypeError, ValueError):
+        raise UnitError(f"{name}: got {value!r}, expected two times (t_a, t_b)") from None
+    out = []
+    for t in (t_a, t_b):
+        plain = _plain_number(t)
+        out.append(plain if plain is not None else as_si(t, "s", name, "10 s"))
+    if not (math.isfinite(out[0]) and math.isfinite(out[1]) and 0 <= out[0] < out[1]):
+        raise UnitError(f"{name}: got {value!r}, expected 0 <= t_a < t_b, in s")
+    return out[0], out[1]
+
+
 def force(value: QuantityLike, name: str, example: str = "100 kN") -> float:
     """A force >= 0 in N."""
     out = as_si(value, "N", name, example)
@@ -120,7 +137,13 @@ def rotary_speed(value: QuantityLike, name: str = "rpm") -> float:
 
 def inlet_velocity(value: QuantityLike, case: Case, name: str = "flow") -> float:
     """The inlet velocity U_i (m/s) of a flow rate (U_i = Q / A_i of the top section's bore) or
-    of a velocity given with its unit (``"1.5 m/s"``); a plain number is a flow rate in m^3/s."""
+    of a velocity, each given with its unit (``"500 gpm"``, ``"1.5 m/s"``): a plain number could
+    be either and is refused."""
+    if _plain_number(value) is not None:
+        raise UnitError(
+            f"{name}: got {value!r}, expected a flow rate ('500 gpm', '1900 L/min') or an inlet "
+            "velocity ('1.5 m/s'); a unit is required"
+        )
     area = case.sections[0].inner_area
     try:
         out = as_si(value, "m^3/s", name, "500 gpm") / area
@@ -174,8 +197,17 @@ def bit_force(
 
 
 def hook_load_sigma(value: QuantityLike, w0: float, name: str = "sigma") -> float:
-    """The hook load's standard deviation (N): a force (``"5 kN"``), a share of the mean hook
-    load w_0 (``"0.5 %"``, ``"delta=0.005"``) or a number in N."""
+    """The hook load's standard deviation (N), > 0: a force (``"5 kN"``), a share of the mean
+    hook load w_0 (``"0.5 %"``, ``"delta=0.005"``) or a number in N."""
+    out = _sigma(value, w0, name)
+    if not out > 0:
+        raise UnitError(
+            f"{name}: got {value!r}, expected a standard deviation > 0, for example '5 kN'"
+        )
+    return out
+
+
+def _sigma(value: QuantityLike, w0: float, name: str) -> float:
     if isinstance(value, str):
         t = value.strip()
         if t.endswith("%"):
@@ -191,4 +223,4 @@ def hook_load_sigma(value: QuantityLike, w0: float, name: str = "sigma") -> floa
             except ValueError as err:
                 raise UnitError(f"{name}: got {value!r}, expected 'delta=0.005'") from err
         value = t
-    return force(value, name, "5 kN")
+    return as_si(value, "N", name, "5 kN")

@@ -30,7 +30,6 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on python 3.10 only
     import tomli as tomllib
 
-from drillopt.io.units import UnitError, describe_dimension, parse_quantity
 
 __all__ = [
     "ABSENT",
@@ -257,6 +256,8 @@ def _example(f: Field) -> str:
 
 def _what(f: Field) -> str:
     """What a field holds, for the message of a missing field."""
+    from drillopt.io.units import describe_dimension  # pint: loaded when a file is read
+
     if f.kind == "quantity":
         holds = f"a quantity with {describe_dimension(f.dimension)}"
         holds += "".join(f" or with {describe_dimension(d)}" for d, _ in f.also)
@@ -396,6 +397,9 @@ class Checker:
         return self._bounded(raw, raw, path, f)
 
     def _quantity(self, raw: Any, path: str, f: Field) -> Any:
+        # pint's registry takes ~0.3 s: loaded when a file is read, not where only messages are
+        from drillopt.io.units import UnitError, describe_dimension, parse_quantity
+
         text = raw
         if f.plain_unit and not isinstance(raw, bool):
             if isinstance(raw, Real):

@@ -42,38 +42,38 @@ from drillopt.optim.quantities import (
     quantity_function,
 )
 from drillopt.optim.rules import ScenarioSet, nominal_scenarios, scenario_rule
-from drillopt.reduced.critical import CriticalBitForce
+from drillopt.reduced.critical import CRITICAL_FLOW_MARGIN, CriticalBitForce
 from drillopt.reduced.model import Model, build_model
 
 if TYPE_CHECKING:
     from drillopt.optim.study import Study
 
-#: the critical bit force is fitted over [0, CRITICAL_FLOW_MARGIN U_max], U_max the upper flow
-#: bound of the study
-CRITICAL_FLOW_MARGIN = 1.05
 #: evaluations kept per evaluator (the solvers revisit their last iterates), oldest out first
 EVALUATION_CACHE = 64
 
 
 def study_model(study: Study) -> Model:
-    """The reduced model of the study's case: ``study.model`` if its loading built it."""
+    """The reduced model of the study's case: ``study.model`` if its loading built it for this
+    case (a study changed since, ``dataclasses.replace(study, case=...)``, gets a new one)."""
     model = getattr(study, "model", None)
-    return build_model(study.case) if model is None else model
+    return model if model is not None and model.case == study.case else build_model(study.case)
 
 
 def study_critical_bit_force(study: Study, model: Model | None = None) -> CriticalBitForce:
-    """f_c,cr(U_in) over [0, 1.05 U_max]: ``study.critical_bit_force`` if its loading built it,
-    else fitted on ``model`` (by default :func:`study_model`).
+    """f_c,cr(U_in) over [0, CRITICAL_FLOW_MARGIN U_max]: ``study.critical_bit_force`` if its
+    loading built it for this case and flow range, else fitted on ``model`` (by default
+    :func:`study_model`).
 
     A plain function given to the study's loading as its critical bit force (no derivative) is
     not used: the fit is built.
     """
+    u_max = float(study.inlet_velocity.upper) * CRITICAL_FLOW_MARGIN
     crit = getattr(study, "critical_bit_force", None)
-    if isinstance(crit, CriticalBitForce):
+    if isinstance(crit, CriticalBitForce) and crit.case == study.case and crit.u_max == u_max:
         return crit
     if model is None:
         model = study_model(study)
-    return CriticalBitForce(model, float(study.inlet_velocity.upper) * CRITICAL_FLOW_MARGIN)
+    return CriticalBitForce(model, u_max)
 
 
 @dataclass
@@ -269,7 +269,6 @@ class ScenarioEvaluator:
 
 
 __all__ = [
-    "CRITICAL_FLOW_MARGIN",
     "Evaluation",
     "ScenarioEvaluator",
     "study_critical_bit_force",

@@ -351,8 +351,8 @@ class Study:
         The built model of ``case`` (:func:`drillopt.reduced.model.build_model`); not compared,
         not written to files. Shared by the studies loaded with an equal case: do not modify it.
     critical_bit_force : drillopt.reduced.critical.CriticalBitForce or None
-        f_c,cr(U_i) of ``model`` (N of m/s) on [0, 1.05 inlet_velocity.upper], the function the
-        upper bit-force bound was checked against; not compared, not written to files.
+        f_c,cr(U_i) of ``model`` (N of m/s) on [0, CRITICAL_FLOW_MARGIN inlet_velocity.upper], the
+        function the upper bit-force bound was checked against; not compared, not written to files.
     """
 
     name: str

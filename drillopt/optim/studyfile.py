@@ -49,7 +49,7 @@ from drillopt.optim.study import (
     Verification,
 )
 from drillopt.optim.studyschema import STUDY_SCHEMA, check_critical, check_sigma
-from drillopt.reduced.critical import CriticalBitForce
+from drillopt.reduced.critical import CRITICAL_FLOW_MARGIN, CriticalBitForce
 from drillopt.reduced.model import Model, build_model
 
 __all__ = ["load_study", "study_to_dict", "save_study"]
@@ -367,13 +367,13 @@ def _build(
         crit = critical_bit_force
         if crit is None:
             try:
-                crit = _critical(case, flow.upper * 1.05)
+                crit = _critical(case, flow.upper * CRITICAL_FLOW_MARGIN)
             except ValueError as exc:
                 ck.add(
                     "case",
                     show(top["case"]),
                     f"a case whose critical bit force f_c,cr(U_i) "
-                    f"can be computed up to U_i = {_ms(flow.upper * 1.05)} ({exc})",
+                    f"can be computed up to U_i = {_ms(flow.upper * CRITICAL_FLOW_MARGIN)} ({exc})",
                 )
         if crit is not None:
             check_critical(ck, bf, flow, case, crit, dec)
@@ -433,10 +433,10 @@ def load_study(
 
     After the case is read, its model (:func:`drillopt.reduced.model.build_model`) and its
     critical bit force f_c,cr(U_i) (:class:`drillopt.reduced.critical.CriticalBitForce` on
-    [0, 1.05 U_i,upper]) are built, the upper bit-force bound is checked against f_c,cr at the
-    two flow bounds and their midpoint (the dynamics refuse a bit force above it: the reduced
-    model of a buckled string is not valid; about 103 kN for the seed case), and both are kept
-    in the study (:attr:`Study.model`, :attr:`Study.critical_bit_force`) for the evaluation.
+    [0, CRITICAL_FLOW_MARGIN U_i,upper]) are built, the upper bit-force bound is checked against
+    f_c,cr at the two flow bounds and their midpoint (the dynamics refuse a bit force above it: the
+    reduced model of a buckled string is not valid; about 103 kN for the seed case), and both are
+    kept in the study (:attr:`Study.model`, :attr:`Study.critical_bit_force`) for the evaluation.
     Studies of equal cases share one model.
 
     Parameters

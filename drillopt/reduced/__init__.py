@@ -6,52 +6,45 @@ functions of the bit force and the flow on that fixed basis; :func:`summarize` r
 modes, weights, hook load, pump pressure and the critical bit force f_c,cr.
 """
 
-from drillopt.reduced.critical import CriticalBitForce
-from drillopt.reduced.model import Model, ModelSummary, ModeRow, build_model, summarize
-from drillopt.reduced.modes import (
-    TYPES,
-    ModeSet,
-    ReducedModel,
-    basis_frequency_error,
-    compute_modes,
-    energy_shares,
-    reduce,
-    select_modes,
-    system_matrices,
-)
-from drillopt.reduced.plots import plot_modes
-from drillopt.reduced.prestress import (
-    Prestress,
-    critical_bit_force,
-    effective_axial_force,
-    hook_load,
-    steel_weight,
-    true_axial_force,
-    weight,
-)
+import lazy_loader
 
-__all__ = [
-    "TYPES",
-    "CriticalBitForce",
-    "Model",
-    "ModeRow",
-    "ModeSet",
-    "ModelSummary",
-    "Prestress",
-    "ReducedModel",
-    "basis_frequency_error",
-    "build_model",
-    "compute_modes",
-    "critical_bit_force",
-    "effective_axial_force",
-    "energy_shares",
-    "hook_load",
-    "plot_modes",
-    "reduce",
-    "select_modes",
-    "steel_weight",
-    "summarize",
-    "system_matrices",
-    "true_axial_force",
-    "weight",
-]
+# names are imported on first use: importing a stage costs nothing until then
+__getattr__, __dir__, __all__ = lazy_loader.attach(
+    __name__,
+    submod_attrs={
+        "critical": [
+            "CRITICAL_FLOW_MARGIN",
+            "CriticalBitForce",
+        ],
+        "model": [
+            "Model",
+            "ModelSummary",
+            "ModeRow",
+            "build_model",
+            "summarize",
+        ],
+        "modes": [
+            "TYPES",
+            "ModeSet",
+            "ReducedModel",
+            "basis_frequency_error",
+            "compute_modes",
+            "energy_shares",
+            "reduce",
+            "select_modes",
+            "system_matrices",
+        ],
+        "plots": [
+            "plot_modes",
+        ],
+        "prestress": [
+            "Prestress",
+            "critical_bit_force",
+            "effective_axial_force",
+            "hook_load",
+            "steel_weight",
+            "true_axial_force",
+            "weight",
+        ],
+    },
+)

@@ -13,6 +13,10 @@ import numpy as np
 from drillopt.fe.fluid import fluid_state
 from drillopt.reduced.prestress import critical_bit_force
 
+#: the fit covers [0, CRITICAL_FLOW_MARGIN U_max] for a study whose flow is at most U_max, so
+#: that the solvers may step a little past the bound
+CRITICAL_FLOW_MARGIN = 1.05
+
 
 class CriticalBitForce:
     """f_c,cr(U_in): a polynomial of degree 3 in U_in^2 through 7 exact eigen-solves on
@@ -22,6 +26,8 @@ class CriticalBitForce:
     def __init__(self, model, u_max: float) -> None:
         fe = model.fe
         case = model.case
+        #: what the fit was made of: the case and the range [0, u_max] of U_in (m/s)
+        self.case, self.u_max = case, float(u_max)
         k = np.arange(7)
         s = 0.5 * u_max**2 * (1 - np.cos(np.pi * (k + 0.5) / 7))  # Chebyshev points in U^2
         vals = [critical_bit_force(fe, fluid_state(case, fe.mesh, float(np.sqrt(x)))) for x in s]
@@ -39,4 +45,4 @@ class CriticalBitForce:
         return float(np.polyval(np.polyder(self.coef), u * u) * 2 * u)
 
 
-__all__ = ["CriticalBitForce"]
+__all__ = ["CRITICAL_FLOW_MARGIN", "CriticalBitForce"]

@@ -3,39 +3,53 @@ load, scenario batches, Monte Carlo studies (study, store, executors, workers, r
 statistics and Gauss quadrature over the law.
 """
 
-from drillopt.uq.ensemble import EnsembleStatistics, convergence_curve, ensemble_statistics
-from drillopt.uq.executors import EXECUTORS
-from drillopt.uq.laws import HookLoadBeta, beta_parameters, max_sigma, realisation_rng
-from drillopt.uq.montecarlo import run_montecarlo
-from drillopt.uq.plots import DISPLAY_UNITS, plot_convergence, plot_dispersion, plot_envelope
-from drillopt.uq.quadrature import GaussExpectation, gauss_expectation
-from drillopt.uq.result import QUANTITIES, MonteCarloResult
-from drillopt.uq.scenarios import METRICS, SERIES, STATUS, ScenarioBatch, ScenarioRunner
-from drillopt.uq.study import MonteCarloStudy, StudyInterrupted
+import lazy_loader
 
-__all__ = [
-    "DISPLAY_UNITS",
-    "EXECUTORS",
-    "METRICS",
-    "QUANTITIES",
-    "SERIES",
-    "STATUS",
-    "EnsembleStatistics",
-    "GaussExpectation",
-    "HookLoadBeta",
-    "MonteCarloResult",
-    "MonteCarloStudy",
-    "ScenarioBatch",
-    "ScenarioRunner",
-    "StudyInterrupted",
-    "beta_parameters",
-    "convergence_curve",
-    "ensemble_statistics",
-    "gauss_expectation",
-    "max_sigma",
-    "plot_convergence",
-    "plot_dispersion",
-    "plot_envelope",
-    "realisation_rng",
-    "run_montecarlo",
-]
+# names are imported on first use: importing a stage costs nothing until then
+__getattr__, __dir__, __all__ = lazy_loader.attach(
+    __name__,
+    submod_attrs={
+        "ensemble": [
+            "EnsembleStatistics",
+            "convergence_curve",
+            "ensemble_statistics",
+        ],
+        "executors": [
+            "EXECUTORS",
+        ],
+        "laws": [
+            "HookLoadBeta",
+            "beta_parameters",
+            "max_sigma",
+            "realisation_rng",
+        ],
+        "montecarlo": [
+            "run_montecarlo",
+        ],
+        "plots": [
+            "DISPLAY_UNITS",
+            "plot_convergence",
+            "plot_dispersion",
+            "plot_envelope",
+        ],
+        "quadrature": [
+            "GaussExpectation",
+            "gauss_expectation",
+        ],
+        "result": [
+            "QUANTITIES",
+            "MonteCarloResult",
+        ],
+        "scenarios": [
+            "METRICS",
+            "SERIES",
+            "STATUS",
+            "ScenarioBatch",
+            "ScenarioRunner",
+        ],
+        "study": [
+            "MonteCarloStudy",
+            "StudyInterrupted",
+        ],
+    },
+)
