@@ -16,11 +16,12 @@ What it holds:
 - ``drillopt optimize`` and ``drillopt compare --json`` on a reduced copy of the shipped study
   (3 s runs, 2 Gauss nodes, 2 x 2 x 2 grid) for every key they print;
 - with ``--full``: ``drillopt compare`` on the shipped study ``studies/robust_vs_nominal.toml``
-  (the robust-versus-nominal table; about 15 minutes on one core).
+  (the robust-versus-nominal table; about 10 minutes on one core).
 
 Timings, file paths and the backend are left out; everything else, floats included, must be
 identical. ``tests/test_acceptance.py`` compares a fresh capture with the stored
-``tests/data/acceptance_reference.json``.
+``tests/data/acceptance_reference.json``, taken at commit 1d3d02e, before the package was laid
+out by stage.
 """
 
 from __future__ import annotations

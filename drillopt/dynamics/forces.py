@@ -84,11 +84,6 @@ def bit_rock(rop, bit_speed, a1, a2, a3, a4, a5, e):
     return f_bit, t_bit
 
 
-def bit_rock_axial_compliance(bit_speed, a2, e):
-    """a2 Z^2: the bit's axial speed per newton of force (m/(N s)), d rop / d(-f_bit)."""
-    return a2 * bit_speed * bit_speed / (bit_speed * bit_speed + e * e)
-
-
 def steady_rop(weight_on_bit, bit_speed, a1, a2, a3, e):
     """The inverted law (docs/model.md section 6): ROP = Z^2 (a2 WOB - a1) + Z a3 w (m/s)."""
     z = regularised_sign(bit_speed, e)
