@@ -9,21 +9,12 @@ from drillopt.cli.common import load_case_arg
 
 
 def cmd_modes(args: argparse.Namespace) -> int:
+    """Run ``drillopt modes`` (:func:`drillopt.api.modes`); the exit status."""
+    from drillopt.api import modes
     from drillopt.io.units import to_unit
-    from drillopt.reduced.model import build_model, summarize
 
     case = load_case_arg(args.case, args.refine)
-    model = build_model(case, shear=not args.euler_bernoulli)
-    summary = summarize(model)
-    if args.plot:
-        from drillopt.reduced.plots import plot_modes
-
-        plot_modes(
-            model.modes,
-            model.reduced,
-            args.plot,
-            title=f"{case.name}: {summary.n_elements} elements, {summary.n_modes} modes",
-        )
+    summary = modes(case, euler_bernoulli=args.euler_bernoulli, plot=args.plot)
     if args.json:
         print(json.dumps(summary.to_dict(), indent=2))
         return 0
