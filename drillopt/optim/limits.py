@@ -51,6 +51,60 @@ class LimitArrays:
     gradient: np.ndarray | None
 
 
+#: the risk measures a probabilistic limit may take (a deterministic one is constrained as it is)
+PROBABILISTIC_FORMS: tuple[str, str, str] = ("expectation", "cvar", "chance")
+
+
+@dataclass(frozen=True)
+class LimitFile:
+    """How a limit is written in a study file (its ``[limits.NAME]`` table) and its defaults.
+
+    Attributes
+    ----------
+    text : str
+        The table's description.
+    enabled : bool
+        Imposed unless the file says otherwise.
+    form : str
+        The default risk measure ("deterministic" for a deterministic kind).
+    max : float
+        The default bound, SI.
+    forms : tuple of str
+        The risk measures a file may choose.
+    forms_note : str
+        Why only those, if not all.
+    max_example : str, optional
+        The bound as a quantity with its unit (``"20 MPa"``); None: a plain number.
+    max_dimension : str, optional
+        Its SI unit, with ``max_example``.
+    max_description : str
+        What the bound is.
+    max_upper : float, optional
+        An upper end of the bound (a concentration is below 1), with ``max_note`` saying why.
+    max_note : str
+        See ``max_upper``.
+    smoothing_dimension : str, optional
+        The SI unit of the smooth version's temperature (its default is the kind's
+        ``smoothing``); None: no smoothing field.
+    smoothing_of : str
+        What the temperature smooths.
+    """
+
+    text: str
+    enabled: bool
+    form: str
+    max: float
+    forms: tuple[str, ...] = PROBABILISTIC_FORMS
+    forms_note: str = ""
+    max_example: str | None = None
+    max_dimension: str | None = None
+    max_description: str = "the bound on q"
+    max_upper: float | None = None
+    max_note: str = ""
+    smoothing_dimension: str | None = None
+    smoothing_of: str = ""
+
+
 @dataclass(frozen=True)
 class LimitKind:
     """One kind of limit: its per-scenario value, exact value and gradient (module docstring).
@@ -67,6 +121,8 @@ class LimitKind:
         The quantity does not depend on the scenario (it is constrained as it is).
     smoothing : float or None
         The default temperature of its smooth version (None: no smoothing).
+    file : LimitFile or None
+        Its table in a study file and the defaults there.
     """
 
     name: str
@@ -74,6 +130,7 @@ class LimitKind:
     unit: str
     deterministic: bool = False
     smoothing: float | None = None
+    file: LimitFile | None = None
 
     def value(self, ev: Evaluation) -> np.ndarray:
         """(K,) g_k, the value the solvers constrain."""
@@ -196,6 +253,14 @@ STICK_SLIP = register_limit(
         "stick-slip severity (max - min bit speed) / (2 Omega) over the window",
         "-",
         smoothing=0.1,
+        file=LimitFile(
+            "The stick-slip severity (max - min bit speed) / (2 Omega) over the window (-).",
+            enabled=True,
+            form="cvar",
+            max=0.5,
+            smoothing_dimension="rad/s",
+            smoothing_of="of the bit speed",
+        ),
     )
 )
 BUCKLING = register_limit(
@@ -204,24 +269,64 @@ BUCKLING = register_limit(
         "largest dynamic weight-on-bit over the window relative to f_c,cr(U_in)",
         "-",
         smoothing=100.0,
+        file=LimitFile(
+            "WOBmax / f_c,cr(U_i): the largest dynamic weight-on-bit over the window over the "
+            "model's critical bit force (-); a CVaR or chance constraint.",
+            enabled=True,
+            form="cvar",
+            max=1.0,
+            forms=("cvar", "chance"),
+            forms_note=" (docs/optimization.md: buckling as a CVaR or chance constraint)",
+            smoothing_dimension="N",
+            smoothing_of="of the weight-on-bit",
+        ),
     )
 )
 HOLE_CLEANING = register_limit(
-    HoleCleaning("hole_cleaning", "cuttings concentration ROP A_bit / (ROP A_bit + Q)", "-")
+    HoleCleaning(
+        "hole_cleaning",
+        "cuttings concentration ROP A_bit / (ROP A_bit + Q)",
+        "-",
+        file=LimitFile(
+            "The cuttings concentration ROP A_bit / (ROP A_bit + Q), A_bit = pi D_ch^2 / 4 (-).",
+            enabled=True,
+            form="expectation",
+            max=0.04,
+            max_upper=1.0,
+            max_note=" (a cuttings concentration)",
+        ),
+    )
 )
 PUMP = register_limit(
-    PumpPressure("pump", "pump pressure c_p U_in^2 of the model", "Pa", deterministic=True)
+    PumpPressure(
+        "pump",
+        "pump pressure c_p U_in^2 of the model",
+        "Pa",
+        deterministic=True,
+        file=LimitFile(
+            "The pump pressure from the model's pressure relations (Pa), deterministic.",
+            enabled=False,
+            form="deterministic",
+            max=20e6,
+            forms=(),
+            max_example="20 MPa",
+            max_dimension="Pa",
+            max_description="p_max",
+        ),
+    )
 )
 
 __all__ = [
     "BUCKLING",
     "HOLE_CLEANING",
     "LIMIT_KINDS",
+    "PROBABILISTIC_FORMS",
     "PUMP",
     "STICK_SLIP",
     "Buckling",
     "HoleCleaning",
     "LimitArrays",
+    "LimitFile",
     "LimitKind",
     "PumpPressure",
     "StickSlip",

@@ -26,6 +26,7 @@ from drillopt.dynamics.system import PARAMETERS, DynamicsOptions
 from drillopt.io.case import Case
 from drillopt.io.casefile import case_to_dict
 from drillopt.io.schema import SchemaError
+from drillopt.optim.limits import LIMIT_KINDS, PROBABILISTIC_FORMS
 from drillopt.uq.laws import HookLoadBeta
 
 if TYPE_CHECKING:
@@ -54,19 +55,17 @@ __all__ = [
 #: p = (f_c, U_in, Omega, ...) (:data:`drillopt.dynamics.system.PARAMETERS`).
 DECISIONS: tuple[str, str, str] = (PARAMETERS[0], PARAMETERS[1], PARAMETERS[2])
 
-#: Names of the limits, in the order of :attr:`Study.limits`.
-LIMITS: tuple[str, str, str, str] = ("stick_slip", "buckling", "hole_cleaning", "pump")
+#: Names of the limits, in the order of :attr:`Study.limits`: the registered limit kinds.
+LIMITS: tuple[str, ...] = tuple(LIMIT_KINDS)
 
-#: Default of each limit when its table (or a field of it) is absent: (enabled, form, max).
+#: Default of each limit when its table (or a field of it) is absent: (enabled, form, max),
+#: as its kind declares them (:class:`drillopt.optim.limits.LimitFile`).
 LIMIT_DEFAULTS: dict[str, tuple[bool, str, float]] = {
-    "stick_slip": (True, "cvar", 0.5),
-    "buckling": (True, "cvar", 1.0),
-    "hole_cleaning": (True, "expectation", 0.04),
-    "pump": (False, "deterministic", 20e6),
+    k.name: (k.file.enabled, k.file.form, k.file.max) for k in LIMIT_KINDS.values()
 }
 
-#: The forms of a probabilistic limit (the pump's is ``"deterministic"``).
-FORMS: tuple[str, str, str] = ("expectation", "cvar", "chance")
+#: The forms of a probabilistic limit (a deterministic one, the pump's, is ``"deterministic"``).
+FORMS: tuple[str, str, str] = PROBABILISTIC_FORMS
 
 #: The rules of the expectation over W_0 (:class:`ScenarioRule`).
 RULES: tuple[str, str] = ("gauss", "sample")

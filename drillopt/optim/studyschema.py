@@ -17,7 +17,8 @@ import numpy as np
 from drillopt.dynamics.system import STARTS, DynamicsOptions
 from drillopt.io.case import Case
 from drillopt.io.schema import NON_NEGATIVE, POSITIVE, Checker, Field, Table, show
-from drillopt.optim.study import FORMS, LIMIT_DEFAULTS, LIMITS, RULES, Decision, Uncertainty
+from drillopt.optim.limits import LIMIT_KINDS, LimitKind
+from drillopt.optim.study import RULES, Decision, Uncertainty
 from drillopt.uq.laws import max_sigma
 
 __all__ = ["STUDY_SCHEMA", "check_critical", "check_sigma"]
@@ -292,65 +293,51 @@ _VERIFICATION = Table(
     rules=("out_of_sample_seed differs from scenarios.seed (the draws are fresh).",),
 )
 
-_LIMIT_TEXT = {
-    "stick_slip": "The stick-slip severity (max - min bit speed) / (2 Omega) over the window (-).",
-    "buckling": "WOBmax / f_c,cr(U_i): the largest dynamic weight-on-bit over the window over "
-    "the model's critical bit force (-); a CVaR or chance constraint.",
-    "hole_cleaning": "The cuttings concentration ROP A_bit / (ROP A_bit + Q), "
-    "A_bit = pi D_ch^2 / 4 (-).",
-    "pump": "The pump pressure from the model's pressure relations (Pa), deterministic.",
-}
 
-
-def _limit_table(name: str) -> Table:
-    enabled, form, max_default = LIMIT_DEFAULTS[name]
-    spec = {"enabled": _opt("boolean", "true", enabled, "whether the optimiser imposes it")}
+def _limit_table(kind: LimitKind) -> Table:
+    """The ``[limits.NAME]`` table of a limit kind, from what the kind declares of its file."""
+    f = kind.file
+    spec = {"enabled": _opt("boolean", "true", f.enabled, "whether the optimiser imposes it")}
     rules: tuple[str, ...] = ()
-    buckling = name == "buckling"
-    if name == "pump":
-        spec["max"] = _opt("quantity", "20 MPa", "20 MPa", "p_max", dimension="Pa", **POSITIVE)
+    if kind.deterministic:
+        spec["max"] = _opt(
+            "quantity",
+            f.max_example,
+            f.max_example,
+            f.max_description,
+            dimension=f.max_dimension,
+            **POSITIVE,
+        )
     else:
         spec["form"] = _opt(
             "text",
-            form,
-            form,
+            f.form,
+            f.form,
             '"expectation": E[q] <= max; "cvar": CVaR_beta(q) <= max; "chance": P(q > max) <= eps',
-            choices=("cvar", "chance") if buckling else FORMS,
-            note=" (docs/optimization.md: buckling as a CVaR or chance constraint)"
-            if buckling
-            else "",
+            choices=f.forms,
+            note=f.forms_note,
         )
-        kw = (
-            {"upper": 1.0, "note": " (a cuttings concentration)"} if name == "hole_cleaning" else {}
-        )
-        spec["max"] = _opt(
-            "number", repr(max_default), max_default, "the bound on q", **POSITIVE, **kw
-        )
+        kw = {"upper": f.max_upper, "note": f.max_note} if f.max_upper is not None else {}
+        spec["max"] = _opt("number", repr(f.max), f.max, f.max_description, **POSITIVE, **kw)
         spec["beta"] = _opt("number", "0.9", 0.9, "the CVaR level", lower=0.0, upper=1.0)
         spec["eps"] = _opt(
             "number", "0.1", 0.1, "the probability of the chance constraint", lower=0.0, upper=1.0
         )
         rules = ('beta only with form = "cvar", eps only with form = "chance".',)
-    smooth = "the temperature of the smooth (log-sum-exp) max and min of the gradient-based solvers"
-    if name == "stick_slip":
+    if f.smoothing_dimension is not None:
+        smooth = (
+            "the temperature of the smooth (log-sum-exp) max and min of the gradient-based solvers"
+        )
+        default = f"{kind.smoothing:g} {f.smoothing_dimension}"
         spec["smoothing"] = _opt(
             "quantity",
-            "0.1 rad/s",
-            "0.1 rad/s",
-            f"{smooth}, of the bit speed",
-            dimension="rad/s",
+            default,
+            default,
+            f"{smooth}, {f.smoothing_of}",
+            dimension=f.smoothing_dimension,
             **POSITIVE,
         )
-    elif buckling:
-        spec["smoothing"] = _opt(
-            "quantity",
-            "100 N",
-            "100 N",
-            f"{smooth}, of the weight-on-bit",
-            dimension="N",
-            **POSITIVE,
-        )
-    return Table(name, spec, _LIMIT_TEXT[name], required=False, rules=rules)
+    return Table(kind.name, spec, f.text, required=False, rules=rules)
 
 
 _LIMITS = Table(
@@ -358,7 +345,7 @@ _LIMITS = Table(
     description='The limits (docs/optimization.md "Limits"), each bounding a per-scenario '
     "quantity q by max.",
     required=False,
-    tables=tuple(_limit_table(name) for name in LIMITS),
+    tables=tuple(_limit_table(kind) for kind in LIMIT_KINDS.values()),
 )
 
 #: The schema of a study file.
