@@ -9,10 +9,12 @@ with units are read with :func:`drillopt.io.units.parse_quantity` (``--wob '100 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
 from drillopt.cli import compare, modes, montecarlo, optimize, simulate
+from drillopt.cli.common import check_outputs
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,10 +33,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "refine", 1) < 1:
         parser.error(f"--refine: got {args.refine}, expected an integer >= 1")
     try:
+        check_outputs(
+            args
+        )  # before any work: a result is not lost to a path that cannot be written
         return int(args.func(args))
     except ValueError as err:  # CaseError, UnitError and input errors: message, no traceback
         print(f"drillopt {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # the reader of stdout went away (``drillopt ... | head``): end quietly; stdout is
+        # pointed at devnull so that the interpreter's last flush does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE, as a shell reports a writer cut off by its pipe
 
 
 if __name__ == "__main__":

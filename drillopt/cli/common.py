@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from collections.abc import Callable
+from pathlib import Path
 from typing import TextIO
 
 from tqdm import tqdm
@@ -254,3 +256,65 @@ def add_setpoint_arguments(parser: argparse.ArgumentParser, run: str = "simulate
         default=d.method,
         help=f"correction of the nonlinear forces per step (default {d.method})",
     )
+
+
+#: the output options of the verbs: attribute, option, what the path names ("file": a file in a
+#: folder; "folder": a folder written into; "store": a Zarr store, a folder its library makes)
+OUTPUTS = (
+    ("out", "--out", "file"),
+    ("plot", "--plot", "file"),
+    ("plot_dir", "--plot-dir", "folder"),
+    ("store", "--store", "store"),
+)
+
+
+def check_output(path: str, option: str, kind: str = "file") -> Path:
+    """Make sure ``path`` can be written before any work is done: its folder is created where
+    it can be, and a file is made and removed there; otherwise a UnitError names the option.
+
+    Parameters
+    ----------
+    path : str
+        The path given.
+    option : str
+        The option that gave it ("--out").
+    kind : {"file", "folder", "store"}
+        What the path names (:data:`OUTPUTS`).
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    from drillopt.io.units import UnitError
+
+    p = Path(path)
+    if kind == "file" and p.is_dir():
+        raise UnitError(f"{option}: got {path!r}, which is a folder; expected a file name")
+    if kind in ("folder", "store") and p.exists() and not p.is_dir():
+        raise UnitError(f"{option}: got {path!r}, which is a file; expected a folder")
+    folder = p if kind == "folder" else p.parent
+    blocking = next((a for a in (folder, *folder.parents) if a.exists() and not a.is_dir()), None)
+    if blocking is not None:
+        raise UnitError(
+            f"{option}: got {path!r}, expected a path that can be written: {str(blocking)!r} "
+            "is a file, not a folder"
+        )
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as err:
+        what = "is not writable" if folder.is_dir() else "cannot be created"
+        raise UnitError(
+            f"{option}: got {path!r}, expected a path that can be written: the folder "
+            f"{str(folder)!r} {what} ({err.strerror or err})"
+        ) from None
+    return p
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """:func:`check_output` on every output option a verb was given (before it runs)."""
+    for attr, option, kind in OUTPUTS:
+        value = getattr(args, attr, None)
+        if value:
+            check_output(value, option, kind)
