@@ -73,3 +73,41 @@ def test_a_closed_stdout_ends_quietly():
     err = proc.stderr.read().decode()
     assert proc.wait() == 141
     assert "Traceback" not in err and err == ""
+
+
+def test_a_result_is_written_whole_or_not_at_all(tmp_path):
+    from drillopt.io.atomic import ResultNotWritten, write_atomic, write_result
+
+    target = tmp_path / "r.json"
+    target.write_text("old")
+
+    def fails(path):
+        path.write_text("half")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError):
+        write_atomic(target, fails)
+    assert target.read_text() == "old" and sorted(tmp_path.iterdir()) == [target]
+    write_atomic(target, lambda p: p.write_text("new"))
+    assert target.read_text() == "new" and sorted(tmp_path.iterdir()) == [target]
+
+    calls = []
+
+    def fails_there(path):
+        calls.append(path)
+        if path.parent == tmp_path:
+            raise OSError(28, "No space left on device")
+        path.write_text("the result")
+
+    with pytest.raises(ResultNotWritten, match="No space left on device.*written to") as err:
+        write_result(target, fails_there, "the JSON result")
+    assert err.value.fallback.read_text() == "the result"
+    assert target.read_text() == "new"
+
+
+def test_simulate_writes_its_outputs(tmp_path, capsys):
+    out, png = tmp_path / "runs" / "r.nc", tmp_path / "figs" / "r.png"
+    argv = ["simulate", "--t-end", "0.1", "--quiet", "--no-compile", "--out", str(out)]
+    assert main([*argv, "--plot", str(png), "--json"]) == 0
+    assert out.stat().st_size > 0 and png.read_bytes()[:4] == b"\x89PNG"
+    assert sorted(p.name for p in out.parent.iterdir()) == ["r.nc"]  # no temporary file left

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 from drillopt.cli import compare, modes, montecarlo, optimize, simulate
 from drillopt.cli.common import check_outputs
+from drillopt.io.atomic import ResultNotWritten
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,6 +41,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:  # CaseError, UnitError and input errors: message, no traceback
         print(f"drillopt {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except ResultNotWritten as err:  # the work is done; where its result went is said
+        print(f"drillopt {args.command}: error: {err}", file=sys.stderr)
+        return 1
     except BrokenPipeError:
         # the reader of stdout went away (``drillopt ... | head``): end quietly; stdout is
         # pointed at devnull so that the interpreter's last flush does not fail again

@@ -172,10 +172,14 @@ def say_to_stderr(quiet: bool) -> Callable[[str], None]:
 
 
 def emit(data: dict, args: argparse.Namespace, text: Callable[[], str]) -> None:
-    """Write ``data`` to --out, print it with --json, else print ``text()``."""
+    """Write ``data`` to --out (atomically: :func:`drillopt.io.atomic.write_result`), print it
+    with --json, else print ``text()``."""
     if args.out:
-        with open(args.out, "w") as fh:
-            json.dump(data, fh, indent=2)
+        from drillopt.io.atomic import write_result
+
+        write_result(
+            args.out, lambda p: p.write_text(json.dumps(data, indent=2)), "the JSON result"
+        )
     print(json.dumps(data, indent=2) if args.json else text())
 
 

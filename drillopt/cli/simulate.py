@@ -196,17 +196,20 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(msg, file=sys.stderr)
         return 2
     if args.out:
-        res.save(args.out)
+        from drillopt.io.atomic import write_result
+
+        write_result(args.out, res.save, "the result")
     if args.plot:
+        from drillopt.io.atomic import write_result
         from drillopt.io.units import to_unit
 
         a = res.attrs
-        res.plot(
-            args.plot,
-            title=f"{case.name}: f_c = {a['bit_force_n'] / 1e3:.1f} kN, "
+        title = (
+            f"{case.name}: f_c = {a['bit_force_n'] / 1e3:.1f} kN, "
             f"{to_unit(a['rotary_speed_rad_per_s'], 'rad/s', 'rpm'):.0f} rpm, "
-            f"U_i = {a['inlet_velocity_m_per_s']:.3g} m/s",
+            f"U_i = {a['inlet_velocity_m_per_s']:.3g} m/s"
         )
+        write_result(args.plot, lambda path: res.plot(path, title=title), "the plot")
     report = simulate_report(res, case, args)
     if args.json:
         print(json.dumps(report, indent=2, allow_nan=False))

@@ -36,6 +36,11 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "mesh_nodes",
             "save_case",
         ],
+        "atomic": [
+            "ResultNotWritten",
+            "write_atomic",
+            "write_result",
+        ],
         "jsondata": [
             "finite_or_none",
             "json_clean",
