@@ -90,6 +90,14 @@ def test_a_result_is_written_whole_or_not_at_all(tmp_path):
     assert target.read_text() == "old" and sorted(tmp_path.iterdir()) == [target]
     write_atomic(target, lambda p: p.write_text("new"))
     assert target.read_text() == "new" and sorted(tmp_path.iterdir()) == [target]
+    # the file has the mode a plain write would give it, not the temporary file's 0600
+    fresh = tmp_path / "fresh.json"
+    fresh.write_text("plain")
+    plain_mode = fresh.stat().st_mode
+    fresh.unlink()
+    write_atomic(fresh, lambda p: p.write_text("atomic"))
+    assert fresh.stat().st_mode == plain_mode
+    fresh.unlink()
 
     calls = []
 

@@ -23,6 +23,12 @@ class ResultNotWritten(OSError):
         self.fallback = fallback
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_atomic(path: str | os.PathLike[str], write: Callable[[Path], object]) -> Path:
     """Call ``write(tmp)`` on a temporary file beside ``path`` (same suffix), then rename it to
     ``path``; the temporary file is removed if the write fails."""
@@ -32,6 +38,8 @@ def write_atomic(path: str | os.PathLike[str], write: Callable[[Path], object]) 
     tmp = Path(tmp)
     try:
         write(tmp)
+        # mkstemp makes the file private (0600): give it the mode a plain open() would have
+        os.chmod(tmp, path.stat().st_mode & 0o777 if path.exists() else 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
