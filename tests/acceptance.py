@@ -156,13 +156,14 @@ def capture(exe: str, full: bool, only: list[str] | None = None) -> dict[str, An
         return out
 
 
-def differences(a: Any, b: Any, path: str = "") -> list[str]:
-    """Every place where two fingerprints differ (keys and values, exactly)."""
+def differences(a: Any, b: Any, path: str = "", rtol: float = 0.0) -> list[str]:
+    """Every place where two fingerprints differ (keys and values; floats exactly, or beyond
+    ``rtol`` relative to the larger of the two when it is given)."""
     if isinstance(a, dict) and isinstance(b, dict):
         out = [f"{path}/{k}: only in the first" for k in a.keys() - b.keys()]
         out += [f"{path}/{k}: only in the second" for k in b.keys() - a.keys()]
         for k in a.keys() & b.keys():
-            out += differences(a[k], b[k], f"{path}/{k}")
+            out += differences(a[k], b[k], f"{path}/{k}", rtol)
         return out
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
@@ -170,8 +171,12 @@ def differences(a: Any, b: Any, path: str = "") -> list[str]:
         return [
             d
             for i, (x, y) in enumerate(zip(a, b, strict=True))
-            for d in differences(x, y, f"{path}[{i}]")
+            for d in differences(x, y, f"{path}[{i}]", rtol)
         ]
+    if rtol > 0 and isinstance(a, float) and isinstance(b, float):
+        if abs(a - b) <= rtol * max(abs(a), abs(b)) or (a != a and b != b):
+            return []
+        return [f"{path}: {a!r} != {b!r} (relative {abs(a - b) / max(abs(a), abs(b)):.1e})"]
     return [] if a == b and type(a) is type(b) else [f"{path}: {a!r} != {b!r}"]
 
 
@@ -190,6 +195,9 @@ def main(argv: list[str] | None = None) -> int:
     d = sub.add_parser("compare", help="list the differences of two fingerprints")
     d.add_argument("first")
     d.add_argument("second")
+    d.add_argument(
+        "--rtol", type=float, default=0.0, help="floats equal within this relative difference"
+    )
     args = ap.parse_args(argv)
     if args.verb == "capture":
         data = capture(args.drillopt, args.full, args.only)
@@ -199,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     a = json.loads(Path(args.first).read_text())
     b = json.loads(Path(args.second).read_text())
     common = a.keys() & b.keys()
-    diffs = differences({k: a[k] for k in common}, {k: b[k] for k in common})
+    diffs = differences({k: a[k] for k in common}, {k: b[k] for k in common}, rtol=args.rtol)
     for line in diffs:
         print(line)
     print(

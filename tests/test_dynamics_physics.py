@@ -61,14 +61,16 @@ def _constants(sim, p) -> tuple[dict[str, np.ndarray], np.ndarray]:
 
 
 def _roll(sim, p, x0, n_chunks: int) -> np.ndarray:
-    """States after each step (n_chunks * chunk, 3 n) from a custom x0, by the compiled rollout."""
+    """States after each step (n_chunks * chunk, 3 n) from a custom x0, by the single-column
+    rollout (the kernel's states equal it bit for bit: tests/test_kernel.py)."""
     out = sim.setup.function(p)
     consts = out[:-1]
     x = np.asarray(x0, float)
     h = sim.system.options.dt
     rows = []
+    roll = sim.symbolic.rollout(sim.chunk)
     for k in range(n_chunks):
-        X = _dense(sim.rollout.function(x, k * sim.chunk * h, p, *consts)[0]).T
+        X = _dense(roll(x, k * sim.chunk * h, p, *consts)[0]).T
         rows.append(X)
         x = X[-1]
     return np.vstack(rows)

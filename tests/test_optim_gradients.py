@@ -672,8 +672,9 @@ def evaluator_study(request, scenario):
 
 
 def test_evaluator_matches_the_quantity_function(evaluator_study, scenario):
-    """The evaluator runs the same Functions (loaded from the cache): its values at z0 are the
-    quantity Function's at p_k = (z0, dW_k), and its chain rule is dq/dz + dq/ddW d dW/d f_c."""
+    """The evaluator runs the same quantity Function (loaded from the cache): its values at z0
+    are the quantity Function's at p_k = (z0, dW_k), bit for bit, and its forward sensitivities
+    are the reverse-mode chain rule dq/dz + dq/ddW d dW/d f_c to 1e-12."""
     es = evaluator_study
     e0, sc = es.e0, es.e0.scenarios
     K = {"gauss": 3, "sample": 3, "nominal": 1}[es.name]
@@ -685,7 +686,11 @@ def test_evaluator_matches_the_quantity_function(evaluator_study, scenario):
         np.testing.assert_array_equal(np.array([e0.values[n][k] for n in QUANTITIES]), q.ravel())
         for n, i in zip(SMOOTH, idx, strict=True):
             expected = dq[i, :3] + np.array([dq[i, 3] * sc.d_deviations[k], 0.0, 0.0])
-            np.testing.assert_array_equal(e0.gradients[n][k], expected)
+            # the evaluator's forward sensitivities (the chain rule in the seeds) against the
+            # reverse-mode Jacobian of the quantity Function: the same derivative, summed in
+            # another order
+            scale = np.abs(expected).max()
+            np.testing.assert_allclose(e0.gradients[n][k], expected, rtol=1e-12, atol=1e-13 * scale)
     if es.name == "nominal":
         assert np.all(sc.deviations == 0) and np.all(sc.d_deviations == 0)
     else:

@@ -38,7 +38,16 @@ log = logging.getLogger(__name__)
 #: Flags of the C compiler (part of the cache key). -march=native tunes for this processor
 #: (the cache key holds a fingerprint of it); -ffp-contract=off keeps IEEE rounding identical to
 #: CasADi's virtual machine (no fused multiply-add); no -ffast-math, so NaN stays NaN.
-CFLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared")
+CFLAGS = (
+    "-O3",
+    "-march=native",
+    "-ffp-contract=off",
+    "-fPIC",
+    "-shared",
+    "-fvisibility=hidden",
+    "-DGCC_HASCLASSVISIBILITY",
+    "-fno-semantic-interposition",
+)
 
 
 @dataclass

@@ -10,9 +10,11 @@ Regularisations (smooth, stated once here):
 - the bit-rock law uses the seed's Z(w) = w / sqrt(w^2 + e^2) (e: ``BitRock.regularisation``);
 - sign(w) of the rubbing torque is Z(w) with the speed ``SIGN_SPEED`` (0.01 rad/s), the same
   algebraic form as the bit-rock law;
-- the contact onset max(r - c, 0) is the smooth ramp ((r - c) + sqrt((r - c)^2 + d^2)) / 2 with
-  d = ``CONTACT_SMOOTHING`` (1e-7 m, far below the clearance of 35 mm; out of contact the
-  normal force is then below k_ip d^2 / (4 c), 7e-6 N for the seed); the radius is
+- the contact onset max(r - c, 0) is the C1 ramp of compact support: 0 for g = r - c <= -d,
+  (g + d)^2 / (4 d) for |g| < d, g for g >= d, with d = ``CONTACT_SMOOTHING`` (1e-7 m, far
+  below the clearance of 35 mm). Out of contact (r <= c - d) every contact force is exactly
+  zero, so that the step may skip the contact law where no node can reach the wall
+  (:func:`drillopt.dynamics.newmark.contact_free_bound`) and get the same bits; the radius is
   r = sqrt(v^2 + w^2 + r_0^2), r_0 = 1e-12 m, so that v / r stays defined at the axis.
 """
 
@@ -45,13 +47,13 @@ def _where(cond, a, b):
 
 
 def smooth_ramp(g, d):
-    """((g + sqrt(g^2 + d^2)) / 2, the smoothed max(g, 0), written without cancellation.
+    """The C1 ramp of compact support, a smoothed max(g, 0) (module docstring).
 
-    For g < 0 the equal form d^2 / (2 (sqrt(g^2 + d^2) - g)) avoids subtracting two nearly
-    equal numbers (the force out of contact is then exact to round-off, not to 1e-7).
+    0 for g <= -d, (g + d)^2 / (4 d) for -d < g < d, g for g >= d: value and slope are
+    continuous at g = -d (0, 0) and at g = d (d, 1), and the ramp is exactly zero for g <= -d.
     """
-    s = (g * g + d * d) ** 0.5
-    return _where(g > 0, 0.5 * (g + s), 0.5 * d * d / (s - g))
+    inner = (g + d) * (g + d) / (4 * d)
+    return _where(g >= d, g, _where(g > -d, inner, 0.0 * (g * g)))  # +0, NaN stays NaN
 
 
 def bit_rock(rop, bit_speed, a1, a2, a3, a4, a5, e):

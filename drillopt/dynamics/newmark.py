@@ -33,7 +33,13 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from drillopt.dynamics.forces import bit_rock, contact, steady_rop
+from drillopt.dynamics.forces import (
+    AXIS_RADIUS,
+    CONTACT_SMOOTHING,
+    bit_rock,
+    contact,
+    steady_rop,
+)
 from drillopt.dynamics.system import ReducedSystem
 from drillopt.fe.nonlinear import NonlinearFunctions, nonlinear_functions
 
@@ -136,7 +142,7 @@ def _generalized_forces(rs: ReducedSystem, q, v, t, p):
         f_bit, t_bit = bit_rock(rop, w_bit, *rs.bit_rock)
         f += _sparse_dm(rows["bit_axial"]) * (f_bit + f_c) + _sparse_dm(rows["bit_torsion"]) * t_bit
     f += _contact_force(rs, q, v)
-    f += _unbalance_force(rs, t, omega)
+    f += unbalance_force(rs, t, omega)
     return f
 
 
@@ -156,7 +162,8 @@ def _contact_force(rs: ReducedSystem, q, v):
     return ca.mtimes(Pv.T, f_y) + ca.mtimes(Pw.T, f_z) + ca.mtimes(Px.T, t_x)
 
 
-def _unbalance_force(rs: ReducedSystem, t, omega):
+def unbalance_force(rs: ReducedSystem, t, omega):
+    """The mass-unbalance force of the collar eccentricity at speed omega and time t (modal)."""
     if not np.any(rs.unbalance):
         return ca.DM.zeros(rs.n)
     amp = ca.DM(rs.unbalance) * omega**2
@@ -265,6 +272,129 @@ def _block_inverse(A: ca.MX) -> ca.MX:
     return inv
 
 
+#: share of the contact-free bound used (a margin for the round-off of the radius)
+FREE_MARGIN = 0.98
+
+
+@dataclass(frozen=True)
+class ContactFreeBound:
+    """A test, cheap and conservative, that no node touches the borehole wall.
+
+    At node i, v_i = a_i . q and w_i = b_i . q (a_i, b_i: the node's rows of phi), so by
+    Cauchy-Schwarz r_i^2 = v_i^2 + w_i^2 + r_0^2 <= m_i (|q_V|^2 + |q_W|^2) + r_0^2 with
+    m_i = max(|a_i|^2, |b_i|^2) and q_V, q_W the modal coordinates that move the two planes.
+    When s = |q_V|^2 + |q_W|^2 < FREE_MARGIN s_max, s_max = min_i ((c_i - d)^2 - r_0^2) / m_i,
+    every node has r_i < c_i - d, where the contact ramp and so every contact force is exactly
+    zero (:func:`drillopt.dynamics.forces.smooth_ramp`): skipping the contact law then gives the
+    same bits. The test costs 2 |V u W| operations instead of the contact law at every node.
+    """
+
+    columns_v: tuple[int, ...]
+    columns_w: tuple[int, ...]
+    s_max: float
+
+    def measure(self, q):
+        """s = |q_V|^2 + |q_W|^2 of a modal displacement (a column, or n x B columns: 1 x B)."""
+        if not (self.columns_v or self.columns_w):
+            return ca.DM.zeros(1, q.size2())
+        return ca.sum1(q[list(self.columns_v), :] ** 2) + ca.sum1(q[list(self.columns_w), :] ** 2)
+
+    def is_free(self, q):
+        """1 when no node of a modal displacement can touch the wall (conservative)."""
+        return ca.mmax(self.measure(q)) < FREE_MARGIN * self.s_max
+
+
+def contact_free_bound(rs: ReducedSystem) -> ContactFreeBound:
+    """The contact-free test of ``rs`` (:class:`ContactFreeBound`)."""
+    a, b = rs.rows["v"], rs.rows["w"]
+    cols_v = tuple(int(i) for i in np.flatnonzero(np.any(a != 0, axis=0)))
+    cols_w = tuple(int(i) for i in np.flatnonzero(np.any(b != 0, axis=0)))
+    m = np.maximum((a * a).sum(axis=1), (b * b).sum(axis=1))
+    room = (np.asarray(rs.clearance, float) - CONTACT_SMOOTHING) ** 2 - AXIS_RADIUS**2
+    if np.any((room <= 0) | (np.asarray(rs.clearance) <= CONTACT_SMOOTHING)):
+        return ContactFreeBound(cols_v, cols_w, -np.inf)  # a node always in contact
+    moving = m > 0
+    s_max = float(np.min(room[moving] / m[moving])) if moving.any() else np.inf
+    return ContactFreeBound(cols_v, cols_w, s_max)
+
+
+def correction_body(
+    rs: ReducedSystem,
+    sp: dict,
+    nl: NonlinearFunctions | None,
+    with_contact: bool = True,
+    freeze: bool = False,
+) -> ca.Function:
+    """One correction iteration of the step (module docstring), an SX Function of one column.
+
+    Inputs (a_k, f_k, q~, v~, a_lin, P, PB, G, p[, done]) -> (a_new, f_new, err): the iterate of
+    the accelerations a_k and of the nonlinear force f_k, the predictors, the linear solution
+    a_lin (it holds the state-independent forces), the constants of the bordered inverse
+    (sparsities ``sp``) and the parameters. ``with_contact=False`` leaves the contact law out
+    (exact where :class:`ContactFreeBound` says no node touches). ``freeze=True`` adds an input
+    ``done``: a column with done = 1 keeps its iterate (a_k, f_k, err 0), so that a batch of
+    columns iterates in lockstep while each column gets exactly the iterates it would get alone.
+    """
+    n, opts, rows = rs.n, rs.options, rs.rows
+    h = opts.dt
+    newton = opts.method == "newton" and opts.bit_rock
+    B = _sparse_dm(np.vstack([rows["bit_axial"], rows["bit_torsion"]]))  # 2 x n
+    a_k, f_k = ca.SX.sym("a", n), ca.SX.sym("f", n)
+    q_t, v_t, a_lin = ca.SX.sym("q_t", n), ca.SX.sym("v_t", n), ca.SX.sym("a_lin", n)
+    Ps, PBs, Gs = ca.SX.sym("P", sp["P"]), ca.SX.sym("PB", sp["PB"]), ca.SX.sym("G", sp["G"])
+    ps = ca.SX.sym("p", 4)
+    q_k = q_t + BETA * h * h * a_k
+    v_k = v_t + GAMMA * h * a_k
+    f_rest = _contact_force(rs, q_k, v_k) if with_contact else ca.SX.zeros(n)
+    if nl is not None:
+        # the full nonlinear forces f_ke + f_se at the iterate, by fixed point with the contacts
+        # (an input here; the MX wrapper below evaluates the mapped Function)
+        f_nl = ca.SX.sym("f_nl", n)
+        f_rest = f_rest + f_nl
+    a_c = a_lin + ca.mtimes(Ps, f_rest) if (with_contact or nl is not None) else a_lin
+    if opts.bit_rock:
+        y = ca.SX.sym("y", 2)
+        f_bit, t_bit = bit_rock(y[0], y[1], *rs.bit_rock)
+        F = ca.vertcat(f_bit + ps[0], t_bit)
+        Ffun = ca.Function("F", [y, ps], [F, ca.jacobian(F, y)])
+        y_k = ca.mtimes(B, v_k)
+        if newton:
+            # Newton step on y = y_lin + G F(y) with the contact forces frozen
+            y_lin = ca.mtimes(B, v_t + GAMMA * h * a_c)
+            F_k, dF_k = Ffun(y_k, ps)
+            R = y_k - y_lin - ca.mtimes(Gs, F_k)
+            J = ca.DM.eye(2) - ca.mtimes(Gs, dF_k)
+            det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+            dy = ca.vertcat(J[1, 1] * R[0] - J[0, 1] * R[1], J[0, 0] * R[1] - J[1, 0] * R[0])
+            F_new, _ = Ffun(y_k - dy / det, ps)
+        else:
+            F_new, _ = Ffun(y_k, ps)
+        a_new = a_c + ca.mtimes(PBs, F_new)
+        f_new = f_rest + ca.mtimes(B.T, F_new)
+    else:
+        a_new, f_new = a_c, f_rest
+    v_new = v_t + GAMMA * h * a_new
+    err = ca.norm_inf(GAMMA * h * (a_new - a_k)) / (ca.norm_inf(v_new) + 1e-300)
+    ins = [a_k, f_k, q_t, v_t, a_lin, Ps, PBs, Gs, ps]
+    outs = [a_new, f_new, err]
+    if freeze:
+        done = ca.SX.sym("done")
+        ins.append(done)
+        outs = [
+            ca.if_else(done, a_k, a_new),
+            ca.if_else(done, f_k, f_new),
+            ca.if_else(done, 0, err),
+        ]
+    name = "body" if with_contact else "body_free"
+    if nl is None:
+        return ca.Function(name, ins, outs)
+    body_sx = ca.Function(f"{name}_sx", [*ins, f_nl], outs)
+    mx_ins = [ca.MX.sym(f"i{k}", x.sparsity()) for k, x in enumerate(ins)]
+    am, qm, vm = mx_ins[0], mx_ins[2], mx_ins[3]
+    fm = nl.forces(qm + BETA * h * h * am, vm + GAMMA * h * am, am)
+    return ca.Function(name, mx_ins, body_sx(*mx_ins, fm))
+
+
 #: Names of the per-run constants computed by the setup Function, in order.
 CONSTANTS = ("P", "pc", "Pl", "sc", "C", "K", "PB", "G", "f_const")
 
@@ -273,7 +403,6 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     """Build the setup, step and force Functions of a reduced system."""
     n, opts, rows = rs.n, rs.options, rs.rows
     h = opts.dt
-    newton = opts.method == "newton" and opts.bit_rock
     B = _sparse_dm(np.vstack([rows["bit_axial"], rows["bit_torsion"]]))  # 2 x n
     b = _sparse_dm(rows["top_torsion"])
 
@@ -303,54 +432,16 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
         ["f"],
     )
 
-    # -- one correction iteration (SX) --------------------------------------------------------
-    a_k, f_k = ca.SX.sym("a", n), ca.SX.sym("f", n)
-    q_t, v_t, a_lin = ca.SX.sym("q_t", n), ca.SX.sym("v_t", n), ca.SX.sym("a_lin", n)
-    Ps, PBs, Gs = ca.SX.sym("P", sp["P"]), ca.SX.sym("PB", sp["PB"]), ca.SX.sym("G", sp["G"])
-    q_k = q_t + BETA * h * h * a_k
-    v_k = v_t + GAMMA * h * a_k
-    # a_lin already holds the state-independent forces (hook, unbalance)
-    f_rest = _contact_force(rs, q_k, v_k)
-    if nl is not None:
-        # the full nonlinear forces f_ke + f_se at the iterate, by fixed point with the contacts
-        # (an input here; the MX wrapper below evaluates the mapped Function)
-        f_nl = ca.SX.sym("f_nl", n)
-        f_rest = f_rest + f_nl
-    a_c = a_lin + ca.mtimes(Ps, f_rest)
-    if opts.bit_rock:
-        y = ca.SX.sym("y", 2)
-        f_bit, t_bit = bit_rock(y[0], y[1], *rs.bit_rock)
-        F = ca.vertcat(f_bit + ps[0], t_bit)
-        Ffun = ca.Function("F", [y, ps], [F, ca.jacobian(F, y)])
-        y_k = ca.mtimes(B, v_k)
-        if newton:
-            # Newton step on y = y_lin + G F(y) with the contact forces frozen
-            y_lin = ca.mtimes(B, v_t + GAMMA * h * a_c)
-            F_k, dF_k = Ffun(y_k, ps)
-            R = y_k - y_lin - ca.mtimes(Gs, F_k)
-            J = ca.DM.eye(2) - ca.mtimes(Gs, dF_k)
-            det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
-            dy = ca.vertcat(J[1, 1] * R[0] - J[0, 1] * R[1], J[0, 0] * R[1] - J[1, 0] * R[0])
-            F_new, _ = Ffun(y_k - dy / det, ps)
-        else:
-            F_new, _ = Ffun(y_k, ps)
-        a_new = a_c + ca.mtimes(PBs, F_new)
-        f_new = f_rest + ca.mtimes(B.T, F_new)
+    # -- one correction iteration (SX); the contact law skipped where no node can touch ---------
+    body = correction_body(rs, sp, nl, with_contact=True)
+    free = correction_body(rs, sp, nl, with_contact=False) if rs.options.contact else None
+    ins = [ca.MX.sym(f"i{k}", body.sparsity_in(k)) for k in range(body.n_in())]
+    skip = ca.Function("skip", ins, [ins[0], ins[1], 0])
+    if free is None:
+        iterate = ca.Function.if_else("iterate", skip, body)
     else:
-        a_new, f_new = a_c, f_rest
-    v_new = v_t + GAMMA * h * a_new
-    err = ca.norm_inf(GAMMA * h * (a_new - a_k)) / (ca.norm_inf(v_new) + 1e-300)
-    ins = [a_k, f_k, q_t, v_t, a_lin, Ps, PBs, Gs, ps]
-    if nl is None:
-        body = ca.Function("body", ins, [a_new, f_new, err])
-    else:
-        body_sx = ca.Function("body_sx", [*ins, f_nl], [a_new, f_new, err])
-        mx_ins = [ca.MX.sym(f"i{k}", x.sparsity()) for k, x in enumerate(ins)]
-        am, qm, vm = mx_ins[0], mx_ins[2], mx_ins[3]
-        fm = nl.forces(qm + BETA * h * h * am, vm + GAMMA * h * am, am)
-        body = ca.Function("body", mx_ins, body_sx(*mx_ins, fm))
-    skip = ca.Function("skip", ins, [a_k, f_k, 0])
-    iterate = ca.Function.if_else("iterate", skip, body)
+        iterate = ca.Function.conditional("iterate", [skip, free], body)
+    bound = contact_free_bound(rs)
 
     # -- the step (MX) ------------------------------------------------------------------------
     x, tm, pm = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", 4)
@@ -365,7 +456,7 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     r_c = 0.0
     g = (
         cs["f_const"]
-        + _unbalance_force(rs, tm, pm[2])
+        + unbalance_force(rs, tm, pm[2])
         - ca.mtimes(cs["C"], vt)
         - ca.mtimes(cs["K"], qt)
     )
@@ -375,7 +466,12 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     done, iters = ca.MX(0), ca.MX(0)
     for _ in range(opts.max_iter):
         iters = iters + (1 - done)
-        ak, fk, err = iterate(done, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], pm)
+        if free is None:
+            which = done
+        else:
+            # 0: converged (skip), 1: no node can touch the wall (no contact law), 2: full body
+            which = ca.if_else(done, 0, ca.if_else(bound.is_free(qt + BETA * h * h * ak), 1, 2))
+        ak, fk, err = iterate(which, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], pm)
         done = ca.logic_or(done, err < opts.tol)
     q1 = qt + BETA * h * h * ak
     v1 = vt + GAMMA * h * ak

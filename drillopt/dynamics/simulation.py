@@ -1,8 +1,9 @@
 """``simulate(case, ...)``: one run of the reduced nonlinear model, returned as a Result.
 
-The run is cut into chunks of ``chunk`` steps; each chunk is one call of the compiled rollout
-(:meth:`drillopt.dynamics.newmark.SymbolicSystem.rollout`), so that progress can be reported and a
-diverging run is stopped early with what was computed kept.
+A run is a batch of one through the rollout engine (:class:`drillopt.dynamics.engine.Engine`):
+chunks of ``chunk`` steps, each one call of the compiled lockstep kernel
+(:mod:`drillopt.dynamics.kernel`), so that progress can be reported and a diverging run is
+stopped early with what was computed kept.
 """
 
 from __future__ import annotations
@@ -10,12 +11,14 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from drillopt.dynamics.compile import CompiledFunction, compiled
+from drillopt.dynamics.engine import Engine
 from drillopt.dynamics.forces import bit_rock, contact
+from drillopt.dynamics.kernel import DIVERGENCE_LIMIT, NODE_SERIES
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem, build_functions
 from drillopt.dynamics.results import Result
 from drillopt.dynamics.system import DynamicsOptions, ReducedSystem, reduced_system
@@ -24,8 +27,17 @@ from drillopt.reduced.model import Model, build_model
 
 #: Steps per call of the compiled rollout.
 DEFAULT_CHUNK = 1000
-#: A state entry above this magnitude (mass-normalised modal units) is a divergence.
-DIVERGENCE_LIMIT = 1e12
+#: the series of a single run (:meth:`Simulator.run`)
+SIMULATE_SERIES = (
+    "rop",
+    "bit_speed",
+    "force_on_bit",
+    "torque_on_bit",
+    "top_drive_torque",
+    "iterations",
+    "converged",
+    *NODE_SERIES,
+)
 
 
 class SimulationError(RuntimeError):
@@ -48,11 +60,13 @@ class Simulator:
     system: ReducedSystem
     symbolic: SymbolicSystem
     setup: CompiledFunction
-    rollout: CompiledFunction
     chunk: int
     build_time_s: float
+    compiler: str | None = "auto"
     #: stop (SimulationError) at the first step whose correction did not converge
     stop_on_nonconvergence: bool = True
+    #: the engines of :meth:`run`, by their series
+    engines: dict = field(default_factory=dict, repr=False)
 
     def parameters(
         self,
@@ -88,6 +102,20 @@ class Simulator:
             )
         return p
 
+    def engine(self, keep_states: bool = False) -> Engine:
+        """The batch-of-one engine of :meth:`run` (built and compiled on first use)."""
+        series = SIMULATE_SERIES + (("state",) if keep_states else ())
+        if series not in self.engines:
+            self.engines[series] = Engine(
+                self.system, self.symbolic, self.setup, 1, self.chunk, series, self.compiler
+            )
+        return self.engines[series]
+
+    @property
+    def rollout(self) -> CompiledFunction:
+        """The compiled kernel of :meth:`run` (its backend, compile time and library)."""
+        return self.engine().compiled
+
     def run(
         self,
         p: np.ndarray | None = None,
@@ -95,6 +123,8 @@ class Simulator:
         keep_states: bool = False,
     ) -> Result:
         """Integrate over ``options.t_end`` at parameters ``p`` (default: the case's).
+
+        A batch of one through the rollout engine (:class:`~drillopt.dynamics.engine.Engine`).
 
         Parameters
         ----------
@@ -113,69 +143,36 @@ class Simulator:
             its ``result`` holds the steps before.
         """
         p = self.parameters() if p is None else np.asarray(p, float)
-        opts = self.system.options
-        n = self.system.n
-        t0 = time.perf_counter()
-        out = self.setup.function(p)
-        x = np.array(out[-1].nonzeros(), float)
-        n_steps = opts.n_steps
-        h = opts.dt
-        X = np.empty((n_steps + 1, 3 * n))
-        X[0] = x
-        lam = np.full(n_steps + 1, np.nan)
-        its = np.zeros(n_steps + 1, int)
-        conv = np.ones(n_steps + 1, bool)
-        # zero-copy calls: CasADi reads the inputs from and writes the outputs into these arrays
-        # (a (chunk, 3n) C-ordered array has the memory layout of a 3n x chunk CasADi matrix)
-        t_start = np.zeros(1)
-        args = [x, t_start, p, *(np.array(c.nonzeros(), float) for c in out[:-1])]
-        res = [
-            np.empty((self.chunk, 3 * n)),
-            np.empty(self.chunk),
-            np.empty(self.chunk),
-            np.empty(self.chunk),
-        ]
-        buf, trigger = self.rollout.function.buffer()
-        for i, a in enumerate(args):
-            buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(res):
-            buf.set_res(i, memoryview(r))
-        done = 0
-        error = None
-        while done < n_steps:
-            t_start[0] = done * h
-            trigger()
-            Xc = res[0]
-            m = min(self.chunk, n_steps - done)  # the last chunk's extra steps are dropped
-            X[done + 1 : done + 1 + m] = Xc[:m]
-            lam[done + 1 : done + 1 + m] = res[1][:m]
-            its[done + 1 : done + 1 + m] = res[2][:m]
-            conv[done + 1 : done + 1 + m] = res[3][:m] > 0.5
-            bad = ~np.isfinite(Xc[:m]).all(axis=1) | (np.abs(Xc[:m]).max(axis=1) > DIVERGENCE_LIMIT)
-            unconverged = ~conv[done + 1 : done + 1 + m]
-            if bad.any() or (unconverged.any() and self.stop_on_nonconvergence):
-                k_bad = int(np.argmax(bad)) if bad.any() else m
-                # unconverged steps stop the run only when asked; otherwise they are kept
-                stop_unc = unconverged.any() and self.stop_on_nonconvergence
-                k_unc = int(np.argmax(unconverged)) if stop_unc else m
-                k = min(k_bad, k_unc)
-                if k == k_bad:
-                    error = self._describe_divergence(Xc[k], done + 1 + k, p)
-                else:
-                    error = self._describe_nonconvergence(done + 1 + k)
-                done = done + k
-                break
-            done += m
-            x[:] = Xc[m - 1]
-            if progress is not None:
-                progress(done * h, n_steps * h)
-        wall = time.perf_counter() - t0
-        result = self._result(
-            X[: done + 1], lam[: done + 1], its[: done + 1], conv[: done + 1], p, wall, keep_states
+        run = self.engine(keep_states).run(
+            p[None, :],
+            stop_on_nonconvergence=self.stop_on_nonconvergence,
+            progress=progress,
+            divergence_limit=DIVERGENCE_LIMIT,
         )
+        fail = int(run.failure_step[0])
+        error = None
+        if fail >= 0:
+            if run.status[0] == 1:
+                error = self._describe_divergence(self._failed_state(run, p), fail, p)
+            else:
+                error = self._describe_nonconvergence(fail)
+        end = run.steps.size if fail < 0 else fail
+        series = {k: v[0, :end] for k, v in run.series.items()}
+        result = self._result(series, p, run.wall_time_s)
         if error is not None:
             raise SimulationError(error, result)
         return result
+
+    def _failed_state(self, run, p: np.ndarray) -> np.ndarray:
+        """The state of the failing step, stepped (virtual machine) from the start of the chunk it
+        failed in, for the message."""
+        out = self.setup.function(p)
+        x = run.state[0]
+        h = self.system.options.dt
+        start = int(run.state_step[0])
+        for j in range(start + 1, int(run.failure_step[0]) + 1):
+            x = np.array(self.symbolic.step(x, start * h + h * (j - start), p, *out[:-1])[0])
+        return np.asarray(x, float).ravel()
 
     def _describe_nonconvergence(self, step: int) -> str:
         o = self.system.options
@@ -206,29 +203,27 @@ class Simulator:
             f"setpoint p = {p.tolist()}"
         )
 
-    def _result(self, X, lam, its, conv, p, wall, keep_states) -> Result:
+    def _result(self, series: dict[str, np.ndarray], p: np.ndarray, wall: float) -> Result:
         rs = self.system
         n = rs.n
-        t = np.arange(X.shape[0]) * rs.options.dt
-        Q, V = X[:, :n], X[:, n : 2 * n]
-        out = state_series(rs, Q, V)
-        rop, w_bit, f_bit, t_bit = out["rop"], out["bit_speed"], out["f_bit"], out["t_bit"]
-        v_nodes, w_nodes, f_n = out["v_nodes"], out["w_nodes"], out["f_n"]
+        t = np.arange(series["rop"].shape[0]) * rs.options.dt
         hook = rs.hook_load_max - p[0] + p[3]
-        states = {"q": Q, "v": V} if keep_states else None
+        states = None
+        if "state" in series:
+            states = {"q": series["state"][:, :n], "v": series["state"][:, n : 2 * n]}
         return Result.from_arrays(
             time=t,
             node_x=rs.reduced.node_x,
-            rop=rop,
-            bit_speed=w_bit,
-            torque_on_bit=t_bit,
-            force_on_bit=f_bit,
-            top_drive_torque=lam,
+            rop=series["rop"],
+            bit_speed=series["bit_speed"],
+            torque_on_bit=series["torque_on_bit"],
+            force_on_bit=series["force_on_bit"],
+            top_drive_torque=series["top_drive_torque"],
             hook_load=np.full_like(t, hook),
-            lateral_displacement=np.hypot(v_nodes, w_nodes),
-            contact_force=f_n,
-            iterations=its,
-            converged=conv,
+            lateral_displacement=series["lateral_displacement"],
+            contact_force=series["contact_force"],
+            iterations=series["iterations"].astype(int),
+            converged=series["converged"] > 0.5,
             attrs={
                 "case": self.case.name,
                 "bit_force_n": float(p[0]),
@@ -313,24 +308,23 @@ def simulator(
 ) -> Simulator:
     """Build the model (unless given), the CasADi Functions and compile the rollout.
 
-    ``compile_rollout=False`` leaves the rollout on the virtual machine (for callers that
-    compile their own Function of it, such as a map over scenarios).
+    ``compile_rollout=False`` builds no kernel yet (for callers with engines of their own, such
+    as the scenario batches); :meth:`Simulator.run` builds its batch-of-one engine on first use.
     """
     options = DynamicsOptions() if options is None else options
     t0 = time.perf_counter()
     model = build_model(case) if model is None else model
     rs = reduced_system(case, model.reduced, options)
     sym = build_functions(rs)
-    # one chunk length whatever t_end, so that runs of any length share one compiled rollout
+    # one chunk length whatever t_end, so that runs of any length share one compiled kernel
     chunk = max(1, int(chunk))
-    roll = sym.rollout(chunk)
     build = time.perf_counter() - t0
     setup = compiled(sym.setup, compiler)
+    sim = Simulator(case, model, rs, sym, setup, chunk, build, compiler)
     if compile_rollout:
-        rollout = compiled(roll, compiler)
-    else:
-        rollout = CompiledFunction(roll, "vm", reason="not compiled (compile_rollout=False)")
-    return Simulator(case, model, rs, sym, setup, rollout, chunk, build)
+        sim.engine()
+        sim.build_time_s += sim.engines[SIMULATE_SERIES].build_time_s
+    return sim
 
 
 def simulate(
@@ -393,7 +387,7 @@ def simulate(
             err.result.attrs["build_time_s"] = sim.build_time_s
         raise
     res.attrs["build_time_s"] = sim.build_time_s
-    res.attrs["compile_time_s"] = sim.rollout.compile_time_s + sim.setup.compile_time_s
+    res.attrs["compile_time_s"] = sim.engine().compile_time_s + sim.setup.compile_time_s
     return res
 
 

@@ -3,10 +3,11 @@
 Decision z = (f_c, U_in, Omega) in SI (the order of the model's parameter vector); the solvers
 work on s = (z - lower) / (upper - lower) in [0, 1]^3. At z, :class:`ScenarioEvaluator` builds the
 scenarios of the study's rule (:mod:`drillopt.optim.rules`; one scenario dW = 0 for the nominal
-problem), runs them through the compiled quantity Function and its AD Jacobian mapped over
-the scenarios (CasADi ``map``, one call per evaluation; :mod:`drillopt.optim.quantities`) and
-returns an :class:`Evaluation`: per-scenario values and their gradients w.r.t. z, by the chain
-rule through p_k = (f_c, U_in, Omega, dW_k(f_c)), and the weights with their gradients.
+problem), runs them through the compiled quantity Function, or its forward sensitivities along
+the three decisions, mapped over the scenarios (CasADi ``map``, one call per evaluation;
+:mod:`drillopt.optim.quantities`) and returns an :class:`Evaluation`: per-scenario values and
+their gradients w.r.t. z, the chain rule through p_k = (f_c, U_in, Omega, dW_k(f_c)) in the
+sensitivities' seeds, and the weights with their gradients.
 
 The per-scenario limit quantities g_k and the risk measures that constrain them are the
 registries of :mod:`drillopt.optim.limits` and :mod:`drillopt.optim.risk`; an evaluation
@@ -38,8 +39,8 @@ from drillopt.optim.quantities import (
     QUANTITIES,
     SMOOTH,
     Window,
-    jacobian_function,
     quantity_function,
+    sensitivity_function,
 )
 from drillopt.optim.rules import ScenarioSet, nominal_scenarios, scenario_rule
 from drillopt.reduced.critical import CRITICAL_FLOW_MARGIN, CriticalBitForce
@@ -192,7 +193,9 @@ class ScenarioEvaluator:
         tau_w = study.limit(STICK_SLIP.name).smoothing or STICK_SLIP.smoothing
         tau_f = study.limit(BUCKLING.name).smoothing or BUCKLING.smoothing
         fun = quantity_function(rs, sym, win, tau_w, tau_f)
-        jac = jacobian_function(fun)
+        # forward sensitivities along the three decisions (the chain rule through
+        # dW_k(f_c) is in the seeds: see evaluate)
+        jac = sensitivity_function(rs, sym, win, tau_w, tau_f, directions=3)
         rule = (
             (lambda fc: nominal_scenarios(fc, case.hook_load.maximum))
             if nominal
@@ -234,15 +237,18 @@ class ScenarioEvaluator:
         grads = {n: np.empty((K, 3)) for n in SMOOTH}
         idx = {n: QUANTITIES.index(n) for n in grads}
         if derivatives:
-            q, dq = self.jac(P)
-            dq = np.array(dq)  # (len(QUANTITIES), 4 K): scenario k in columns 4k .. 4k + 3
+            # scenario k's seeds: d p_k / d z, with dW_k depending on f_c
+            seeds = np.zeros((4, 3 * K))
+            for k in range(K):
+                seeds[:3, 3 * k : 3 * k + 3] = np.eye(3)
+                seeds[3, 3 * k] = sc.d_deviations[k]
+            q, dq = self.jac(P, seeds)
+            dq = np.array(dq)  # (len(QUANTITIES), 3 K): scenario k in columns 3k .. 3k + 2
             self.gradient_simulations += K
             for k in range(K):
-                blk = dq[:, 4 * k : 4 * k + 4]
+                blk = dq[:, 3 * k : 3 * k + 3]
                 for n, i in idx.items():
-                    g = blk[i, :3].copy()
-                    g[0] += blk[i, 3] * sc.d_deviations[k]  # dW_k depends on f_c
-                    grads[n][k] = g
+                    grads[n][k] = blk[i].copy()
         else:
             q = self.fun(P)
             self.simulations += K

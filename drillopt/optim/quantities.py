@@ -32,7 +32,8 @@ import casadi as ca
 import numpy as np
 
 from drillopt.dynamics.forces import bit_rock
-from drillopt.dynamics.newmark import SymbolicSystem
+from drillopt.dynamics.kernel import chain
+from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem
 from drillopt.dynamics.system import ReducedSystem
 
 #: outputs of the quantity function, in order
@@ -134,7 +135,15 @@ def quantity_function(
     rop = ca.horzcat(*rops)
     w = ca.horzcat(*ws)
     conv = ca.horzcat(*convs)
-    ns = rop.numel()
+    q = _reduction(rs, rop.numel(), tau_speed, tau_force)(rop, w, ca.mmin(conv), p)
+    return ca.Function("scenario_quantities", [p], [q], ["p"], ["q"])
+
+
+def _reduction(rs: ReducedSystem, ns: int, tau_speed: float, tau_force: float) -> ca.Function:
+    """(rop (1 x ns), w (1 x ns), all converged, p) -> q: the window's quantities (module
+    docstring) from the bit's axial and rotational speeds at the window's ns steps."""
+    rop, w = ca.MX.sym("rop", 1, ns), ca.MX.sym("w", 1, ns)
+    conv, p = ca.MX.sym("converged"), ca.MX.sym("p", 4)
     wts = np.full(ns, 1.0)
     wts[0] = wts[-1] = 0.5
     wts /= wts.sum()
@@ -149,10 +158,100 @@ def quantity_function(
         (_lse_max(w, tau_speed) + _lse_max(-w, tau_speed)) / (2 * omega),
         ca.mmax(wob),
         _lse_max(wob, tau_force),
-        ca.mmin(conv),
+        conv,
         ca.mtimes(ca.if_else(w < 0.1 * omega, 1.0, 0.0), wts.T),
     ]
-    return ca.Function("scenario_quantities", [p], [ca.vertcat(*q)], ["p"], ["q"])
+    return ca.Function("window_quantities", [rop, w, conv, p], [ca.vertcat(*q)])
+
+
+def sensitivity_function(
+    rs: ReducedSystem,
+    sym: SymbolicSystem,
+    window: Window,
+    tau_speed: float,
+    tau_force: float,
+    directions: int = 3,
+    chunk: int = 1000,
+) -> ca.Function:
+    """(p (4), p_dot (4 x D)) -> (q, dq (len(QUANTITIES) x D)) by forward sensitivities.
+
+    The directional derivatives dq = (dq/dp) p_dot along the D columns of p_dot, propagated with
+    the state through the Newmark steps: each step maps (x, X_dot) to (x_1, X_dot_1), X_dot the
+    3n x D tangents of the state, by the step's forward-mode derivative (CasADi
+    ``forward(D)`` of the step, the same iterations as the values: the exact derivative of
+    the computed rollout), starting from the tangents of the setup (the initial state and the
+    matrices depend on p); the window's reductions are differentiated forward at the end. A
+    gradient w.r.t. the 3 decisions costs one augmented rollout, not a reverse sweep through
+    every step. Same arguments as :func:`quantity_function`, plus the number of directions.
+    """
+    n, D = rs.n, int(directions)
+    h = rs.options.dt
+    if abs(window.dt - h) > 1e-15:
+        raise ValueError(f"window.dt: got {window.dt!r}, expected the system's dt {h}")
+    if not (0 <= window.first < window.n_steps):
+        raise ValueError(
+            f"window: got [{window.t_start}, {window.t_end}] s, expected 0 <= t_a < t_end"
+        )
+    step, fwd = sym.step, sym.step.forward(D)
+    n_c = len(CONSTANTS)
+    xs, t1, ps = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", 4)
+    cs = [ca.MX.sym(nm, step.sparsity_in(3 + k)) for k, nm in enumerate(CONSTANTS)]
+    # the seeds' sparsities: fwd's inputs are (nominal inputs, nominal outputs, seeds)
+    n_in, n_out = step.n_in(), step.n_out()
+    seed = [ca.MX.sym(f"d{k}", fwd.sparsity_in(n_in + n_out + k)) for k in range(n_in)]
+    xd, pd, csd = seed[0], seed[2], seed[3:]
+    x1, lam, its, conv = step(xs, t1, ps, *cs)
+    sens = fwd(xs, t1, ps, *cs, x1, lam, its, conv, xd, ca.MX.zeros(1, D), pd, *csd)
+    b_ax = ca.DM(rs.rows["bit_axial"]).T
+    b_t = ca.DM(rs.rows["bit_torsion"]).T
+    v1, v1d = x1[n : 2 * n], sens[0][n : 2 * n, :]
+    aug = ca.Function(
+        "sensitivity_step",
+        [xs, xd, t1, ps, pd, *cs, *csd],
+        [x1, sens[0], ca.mtimes(b_ax, v1), ca.mtimes(b_t, v1),
+         ca.mtimes(b_ax, v1d), ca.mtimes(b_t, v1d), conv],
+    )  # fmt: skip
+    roll = chain(aug, chunk, 2, "sensitivity")
+
+    p, p_dot = ca.MX.sym("p", 4), ca.MX.sym("p_dot", 4, D)
+    out = sym.setup(p)
+    setup_d = sym.setup.forward(D)(p, *out, p_dot)
+    consts, consts_d = list(out[:n_c]), list(setup_d[:n_c])
+    x, x_d = out[-1], setup_d[-1]
+    N = window.n_steps
+    rops, ws, rops_d, ws_d, convs = [], [], [], [], []
+    if window.first == 0:
+        rops.append(ca.mtimes(b_ax, x[n : 2 * n]))
+        ws.append(ca.mtimes(b_t, x[n : 2 * n]))
+        rops_d.append(ca.mtimes(b_ax, x_d[n : 2 * n, :]).T)
+        ws_d.append(ca.mtimes(b_t, x_d[n : 2 * n, :]).T)
+    done = 0
+    while done < N:
+        tgrid = done * h + h * ca.DM(np.arange(1, chunk + 1)).T
+        X, Xd, R, W, Rd, Wd, C = roll(x, x_d, tgrid, p, p_dot, *consts, *consts_d)
+        m = min(chunk, N - done)
+        lo = max(0, window.first - done - 1)  # columns j hold step done + 1 + j
+        if lo < m:
+            rops.append(R[:, lo:m])
+            ws.append(W[:, lo:m])
+            # step k's D tangents sit at columns k D .. k D + D - 1: as D x steps
+            rops_d.append(ca.reshape(Rd[:, lo * D : m * D], D, m - lo))
+            ws_d.append(ca.reshape(Wd[:, lo * D : m * D], D, m - lo))
+        convs.append(C[:, :m])
+        x, x_d = X, Xd
+        done += m
+    rop, w = ca.horzcat(*rops), ca.horzcat(*ws)
+    rop_d, w_d = ca.horzcat(*rops_d), ca.horzcat(*ws_d)
+    conv = ca.mmin(ca.horzcat(*convs))
+    ns = rop.numel()
+    red = _reduction(rs, ns, tau_speed, tau_force)
+    q = red(rop, w, conv, p)
+    # seeds of the reduction: direction d's series side by side (1 x ns D)
+    dq = red.forward(D)(
+        rop, w, conv, p, q,
+        ca.reshape(rop_d.T, 1, ns * D), ca.reshape(w_d.T, 1, ns * D), ca.MX.zeros(1, D), p_dot,
+    )  # fmt: skip
+    return ca.Function("scenario_sensitivities", [p, p_dot], [q, dq], ["p", "p_dot"], ["q", "dq"])
 
 
 def jacobian_function(fun: ca.Function) -> ca.Function:
@@ -164,4 +263,11 @@ def jacobian_function(fun: ca.Function) -> ca.Function:
     )
 
 
-__all__ = ["QUANTITIES", "SMOOTH", "Window", "jacobian_function", "quantity_function"]
+__all__ = [
+    "QUANTITIES",
+    "SMOOTH",
+    "Window",
+    "jacobian_function",
+    "quantity_function",
+    "sensitivity_function",
+]

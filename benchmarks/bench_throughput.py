@@ -1,0 +1,117 @@
+"""Throughput of the rollout engine: one run against a realisation inside a lockstep batch.
+
+Run: ``python benchmarks/bench_throughput.py [--batches 1 4 8 16 32 64] [--draws 64]``
+
+Prints, in one run (same process, warm code cache, one BLAS thread, one core):
+
+- a single 20 s seed run (:meth:`~drillopt.dynamics.simulation.Simulator.run`, a batch of one
+  through the engine, all series of a Result), best of ``--repeat``;
+- for each batch size B: the wall time per realisation of ``--draws`` hook-load draws
+  (sigma 5 kN) through :class:`~drillopt.uq.scenarios.ScenarioRunner` (the lockstep kernel, the
+  series of a Monte Carlo store and the window metrics: post-processing included), best of
+  ``--repeat``, its ratio to the single run measured above, the build time (Functions + compile
+  or cache) and whether every series and metric equals the B = 1 batch bit for bit;
+- the targets of the throughput issue: <= 25 ms per realisation (<= 0.25 x a single run) and
+  <= 60 ms per single run.
+
+Nothing is asserted; the figures go in the issue's closing note.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+TARGET_BATCH_S = 0.025
+TARGET_SINGLE_S = 0.060
+
+
+def _best(fn, repeat: int):
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main() -> None:
+    from drillopt.dynamics.simulation import simulator
+    from drillopt.dynamics.system import DynamicsOptions
+    from drillopt.io.casefile import load_case
+    from drillopt.reduced.model import build_model
+    from drillopt.uq.scenarios import ScenarioRunner
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--batches", type=int, nargs="+", default=[1, 4, 8, 16, 32, 64])
+    ap.add_argument("--draws", type=int, default=64)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--t-end", type=float, default=20.0)
+    ap.add_argument("--sigma", type=float, default=5e3)
+    ap.add_argument("--eccentricity", type=float, default=0.0, help="collar eccentricity, m")
+    args = ap.parse_args()
+
+    case = load_case("ritto2009")
+    model = build_model(case)
+    opts = DynamicsOptions(t_end=args.t_end, eccentricity=args.eccentricity)
+    rows: list[tuple[str, str, str]] = []
+
+    sim = simulator(case, opts, model=model)
+    p = sim.parameters()
+    t_single, res = _best(lambda: sim.run(p), max(args.repeat, 5))
+    verdict = "meets" if t_single <= TARGET_SINGLE_S else "misses"
+    rows.append(
+        (
+            "single run",
+            f"{1e3 * t_single:.1f} ms",
+            f"Simulator.run, best of {max(args.repeat, 5)}, {sim.rollout.backend}; {verdict} the "
+            f"{1e3 * TARGET_SINGLE_S:.0f} ms target; mean iterations "
+            f"{res['iterations'][1:].mean():.3f}",
+        )
+    )
+    dev = np.random.default_rng(2026).normal(0.0, args.sigma, args.draws)
+    ref = None
+    for B in args.batches:
+        t0 = time.perf_counter()
+        runner = ScenarioRunner(case, opts, batch=B, model=model)
+        t_build = time.perf_counter() - t0
+        t_run, out = _best(lambda r=runner: r.run(dev), args.repeat)
+        per = t_run / dev.size
+        if ref is None:
+            ref = out
+            same = "reference"
+        else:
+            eq = all(
+                np.array_equal(out.series[k], ref.series[k], equal_nan=True) for k in out.series
+            ) and all(
+                np.array_equal(out.metrics[k], ref.metrics[k], equal_nan=True) for k in out.metrics
+            )
+            same = f"bit-identical to B = {args.batches[0]}: {eq}"
+        verdict = "meets" if per <= TARGET_BATCH_S else "misses"
+        rows.append(
+            (
+                f"batch of {B}",
+                f"{1e3 * per:.1f} ms",
+                f"per realisation, {dev.size} draws, best of {args.repeat}; "
+                f"{per / t_single:.2f} x the single run; {verdict} {1e3 * TARGET_BATCH_S:.0f} ms; "
+                f"build {t_build:.1f} s ({runner.backend}); {same}",
+            )
+        )
+
+    w0 = max(len(r[0]) for r in rows)
+    w1 = max(len(r[1]) for r in rows)
+    print(f"# bench_throughput: ritto2009, {args.t_end:g} s runs, dt = {opts.dt} s, one core")
+    print(f"{'quantity':<{w0}}  {'value':>{w1}}  note")
+    for name, value, note in rows:
+        print(f"{name:<{w0}}  {value:>{w1}}  {note}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,282 @@
+"""The rollout engine: every run, alone or in a batch, goes through this loop.
+
+:class:`Engine` holds the compiled lockstep kernel of one reduced system
+(:mod:`drillopt.dynamics.kernel`) and drives it chunk by chunk: the setup of each column (its
+initial state and hook-force deviation; the matrices are shared), one call of the kernel per
+chunk, progress after each chunk, the series the caller asked for (every ``save_every``-th step)
+and, at the end, the window metrics from the kernel's running reductions. A run of one setpoint
+(:func:`drillopt.dynamics.simulation.simulate`) is a batch of one; the scenario batches of Monte
+Carlo (:class:`drillopt.uq.scenarios.ScenarioRunner`) are batches of ``batch``. A batch that is
+not full is padded with copies of its last column, whose results are dropped.
+
+The same column gives the same bits whatever the batch it is in (tests/test_kernel.py).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from drillopt.dynamics.compile import CompiledFunction, compiled
+from drillopt.dynamics.kernel import (
+    ACCUMULATORS,
+    DIVERGENCE_LIMIT,
+    FAILURE,
+    NODE_SERIES,
+    batch_kernel,
+    initial_accumulators,
+    window_metrics,
+    window_steps,
+)
+from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem
+from drillopt.dynamics.system import ReducedSystem
+
+
+def check_window(window: tuple[float, float] | None, t_end: float) -> tuple[float, float]:
+    """The window (t_a, t_b) of the metrics, checked against the run: 0 <= t_a < t_b <= t_end
+    (None: the whole run). The message names what is wrong, the start or the end."""
+    if window is None:
+        return 0.0, float(t_end)
+    t_a, t_b = (float(w) for w in window)
+    if not (np.isfinite(t_a) and np.isfinite(t_b)):
+        raise ValueError(f"window: got ({t_a!r}, {t_b!r}), expected finite times in s")
+    if t_b > t_end + 1e-12:
+        raise ValueError(
+            f"window: got the end {t_b:g} s, expected at most the run's end t_end = {t_end:g} s"
+        )
+    if not (0.0 <= t_a < t_b):
+        raise ValueError(f"window: got ({t_a:g}, {t_b:g}) s, expected 0 <= start < end")
+    return t_a, t_b
+
+
+@dataclass
+class EngineRun:
+    """What a batch run returns (plain NumPy data).
+
+    Attributes
+    ----------
+    steps : numpy.ndarray
+        (T,) indices of the saved steps (every ``save_every``-th, from 0).
+    series : dict
+        name -> (b, T) arrays (node series (b, T, nodes), the state (b, T, 3n)); NaN from a
+        column's failing step on.
+    metrics : dict
+        name -> (b,) window metrics (:func:`drillopt.dynamics.kernel.window_metrics`).
+    status : numpy.ndarray
+        (b,) 0 ok, 1 diverged, 2 not converged (:data:`drillopt.dynamics.kernel.FAILURE`).
+    failure_step : numpy.ndarray
+        (b,) the failing step, -1 when the column ran to the end.
+    state : numpy.ndarray
+        (b, 3n) each column's state at step ``state_step``: the last step for a column that ran
+        to the end, the start of the chunk it failed in for one that failed.
+    state_step : numpy.ndarray
+        (b,) the step of ``state``.
+    wall_time_s : float
+    """
+
+    steps: np.ndarray
+    series: dict[str, np.ndarray]
+    metrics: dict[str, np.ndarray]
+    status: np.ndarray
+    failure_step: np.ndarray
+    state: np.ndarray
+    state_step: np.ndarray
+    wall_time_s: float
+
+
+class Engine:
+    """The compiled batch kernel of a reduced system and the loop that drives it.
+
+    Parameters
+    ----------
+    rs, sym : ReducedSystem, SymbolicSystem
+        The reduced system and its Functions.
+    setup : CompiledFunction
+        The compiled setup Function (``sym.setup``).
+    batch : int
+        Columns per kernel call.
+    chunk : int
+        Steps per kernel call.
+    series : tuple of str
+        The per-step series the kernel returns (:data:`~drillopt.dynamics.kernel.SCALAR_SERIES`,
+        :data:`~drillopt.dynamics.kernel.NODE_SERIES`, ``"state"``).
+    compiler : str or None
+        As in :func:`drillopt.dynamics.compile.compiled`.
+    """
+
+    def __init__(
+        self,
+        rs: ReducedSystem,
+        sym: SymbolicSystem,
+        setup: CompiledFunction,
+        batch: int,
+        chunk: int,
+        series: tuple[str, ...],
+        compiler: str | None = "auto",
+    ) -> None:
+        self.system, self.symbolic, self.setup = rs, sym, setup
+        self.batch, self.chunk = int(batch), int(chunk)
+        self.series = tuple(series)
+        t0 = time.perf_counter()
+        self.kernel = batch_kernel(rs, sym, self.batch, self.chunk, self.series)
+        self.build_time_s = time.perf_counter() - t0
+        self.compiled: CompiledFunction = compiled(self.kernel.chunk, compiler)
+        self.start: CompiledFunction = compiled(self.kernel.start, compiler)
+
+    @property
+    def backend(self) -> str:
+        return self.compiled.backend
+
+    @property
+    def compile_time_s(self) -> float:
+        return self.compiled.compile_time_s + self.start.compile_time_s
+
+    def _setup(self, P: np.ndarray):
+        """Per-column x0 and f_const, and the shared constants (checked shared)."""
+        if not (np.all(P[:, 0] == P[0, 0]) and np.all(P[:, 1] == P[0, 1])):
+            raise ValueError(
+                "p: got columns with different bit forces or flows, expected one (f_c, U_in) "
+                "per batch (the matrices are shared; Omega and the hook-load deviation may differ)"
+            )
+        i_fc = CONSTANTS.index("f_const")
+        outs = [self.setup.function(p) for p in P]
+        shared = {
+            nm: np.array(outs[0][CONSTANTS.index(nm)].nonzeros(), float)
+            for nm in self.kernel.shared
+        }
+        x0 = np.stack([np.array(o[-1].nonzeros(), float) for o in outs])
+        f_const = np.stack([np.array(o[i_fc].full(), float).ravel() for o in outs])  # dense
+        return x0, f_const, shared
+
+    def run(
+        self,
+        P: np.ndarray,
+        n_steps: int | None = None,
+        window: tuple[float, float] | None = None,
+        stop_on_nonconvergence: bool = True,
+        save_every: int = 1,
+        progress: Callable[[float, float], None] | None = None,
+        divergence_limit: float = DIVERGENCE_LIMIT,
+    ) -> EngineRun:
+        """Run the columns ``P`` ((b, 4) parameter rows, b <= batch) for ``n_steps`` steps.
+
+        Parameters
+        ----------
+        P : numpy.ndarray
+            (b, 4) rows p = (f_c, U_in, Omega, W_0 - w_0), all with the same f_c and U_in.
+        n_steps : int, optional
+            Steps (default: the options' t_end / dt).
+        window : (float, float), optional
+            Window of the metrics (default: the whole run; checked by :func:`check_window`).
+        stop_on_nonconvergence : bool
+            A step whose correction did not converge stops its column (else it is flagged in
+            the "converged" series and the column goes on).
+        save_every : int
+            Keep every ``save_every``-th step of the series.
+        progress : callable, optional
+            Called after each chunk with (simulated time, end time).
+        divergence_limit : float
+            A column whose sum of |modal displacements and velocities| exceeds this diverged.
+        """
+        t_wall = time.perf_counter()
+        rs, B, m_chunk = self.system, self.batch, self.chunk
+        h = rs.options.dt
+        n_steps = rs.options.n_steps if n_steps is None else int(n_steps)
+        P = np.atleast_2d(np.asarray(P, float))
+        b = P.shape[0]
+        if not 1 <= b <= B:
+            raise ValueError(f"P: got {b} rows, expected 1 to {B} (the batch size)")
+        t_a, t_b = check_window(window, n_steps * h)
+        j_a, j_b = window_steps(t_a, t_b, h)
+        ctl = np.array([j_a, j_b, 1.0 if stop_on_nonconvergence else 0.0, divergence_limit])
+        Pp = np.ascontiguousarray(np.concatenate([P, np.repeat(P[-1:], B - b, axis=0)]))
+        x0, f_const, shared = self._setup(Pp)
+        n3 = x0.shape[1]
+        acc = np.ascontiguousarray(initial_accumulators(B).T)  # (B, A): an A x B matrix
+        alive = np.ones(B)
+        saved = np.arange(0, n_steps + 1, save_every)
+        store = {}
+        n_nodes = rs.rows["v"].shape[0]
+        for s in self.series:
+            shape = (b, saved.size)
+            if s in NODE_SERIES:
+                shape = (*shape, n_nodes)
+            elif s == "state":
+                shape = (*shape, n3)
+            dtype = np.int16 if s == "iterations" else float
+            store[s] = np.full(shape, 0 if s == "iterations" else np.nan, dtype)
+
+        # step 0: the initial state observed
+        nan, zero, one = np.full((1, B), np.nan), np.zeros((1, B)), np.ones((1, B))
+        st_out = self.start.function.call([x0.T, Pp.T, ctl, acc.T, nan, zero, one, one, 0.0])
+        alive = np.array(st_out[0].full(), float).ravel()
+        acc = np.ascontiguousarray(np.array(st_out[1].full()).T)
+        for s, val in zip(self.series, st_out[2:], strict=True):
+            store[s][:, 0] = self._layout(np.array(val.full()), s, 1)[0, :b]
+
+        # the chunks: zero-copy buffers (a C-ordered (B, k) array is a k x B CasADi matrix)
+        x = np.ascontiguousarray(x0.copy())
+        t_start = np.zeros(1)
+        args = [x, acc, alive, t_start, Pp, ctl, np.ascontiguousarray(f_const)]
+        args += [shared[nm] for nm in self.kernel.shared]
+        res = [np.empty_like(x), np.empty_like(acc), np.empty_like(alive)]
+        for s in self.series:
+            width = 1 if s not in NODE_SERIES and s != "state" else store[s].shape[-1]
+            res.append(np.empty((m_chunk, B, width)))
+        buf, trigger = self.compiled.function.buffer()
+        for i, a in enumerate(args):
+            buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(res):
+            buf.set_res(i, memoryview(r))
+        # a failed column's state at the start of the chunk it failed in, and that step
+        restart = x.copy()
+        restart_step = np.zeros(B, np.int64)
+        done = 0
+        while done < n_steps and alive[:b].any():
+            t_start[0] = done * h
+            before = x.copy()
+            trigger()
+            newly = (alive > 0.5) & (res[2] < 0.5)
+            restart[newly], restart_step[newly] = before[newly], done
+            m = min(m_chunk, n_steps - done)  # the last chunk's extra steps are dropped
+            steps = np.arange(done + 1, done + 1 + m)
+            keep = steps % save_every == 0
+            cols = steps[keep] // save_every
+            for s, r in zip(self.series, res[3:], strict=True):
+                val = r[:m][keep][:, :b]  # (kept, b, width)
+                if s in NODE_SERIES or s == "state":
+                    store[s][:, cols] = val.transpose(1, 0, 2)
+                else:
+                    store[s][:, cols] = val[..., 0].T
+            x[:], acc[:], alive[:] = res[0], res[1], res[2]
+            done += m
+            if progress is not None and alive[:b].all():  # a failure ends the progress there
+                progress(done * h, n_steps * h)
+        acc_b = acc[:b].T  # (A, b)
+        kind = acc_b[ACCUMULATORS.index("failure_kind")].astype(np.int8)
+        fail = acc_b[ACCUMULATORS.index("failure_step")].astype(np.int64)
+        metrics = window_metrics(acc_b, P[:, 2], h)
+        return EngineRun(
+            steps=saved,
+            series=store,
+            metrics=metrics,
+            status=kind,
+            failure_step=fail,
+            state=np.where((kind > 0)[:, None], restart[:b], x[:b]),
+            state_step=np.where(kind > 0, restart_step[:b], done),
+            wall_time_s=time.perf_counter() - t_wall,
+        )
+
+    def _layout(self, val: np.ndarray, s: str, m: int) -> np.ndarray:
+        """A series output (width x (B m), column-major) as (m, B[, width])."""
+        B = self.batch
+        flat = val.reshape(-1, order="F")
+        width = flat.size // (B * m)
+        out = flat.reshape(m, B, width)
+        return out if (s in NODE_SERIES or s == "state") else out[..., 0]
+
+
+__all__ = ["FAILURE", "Engine", "EngineRun", "check_window"]
