@@ -35,6 +35,7 @@ from drillopt.dynamics.forces import bit_rock
 from drillopt.dynamics.kernel import chain
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem
 from drillopt.dynamics.system import ReducedSystem
+from drillopt.optim.sensitivity import tangent_step
 
 #: outputs of the quantity function, in order
 QUANTITIES = (
@@ -192,25 +193,29 @@ def sensitivity_function(
         raise ValueError(
             f"window: got [{window.t_start}, {window.t_end}] s, expected 0 <= t_a < t_end"
         )
-    step, fwd = sym.step, sym.step.forward(D)
-    n_c = len(CONSTANTS)
-    xs, t1, ps = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", 4)
-    cs = [ca.MX.sym(nm, step.sparsity_in(3 + k)) for k, nm in enumerate(CONSTANTS)]
-    # the seeds' sparsities: fwd's inputs are (nominal inputs, nominal outputs, seeds)
-    n_in, n_out = step.n_in(), step.n_out()
-    seed = [ca.MX.sym(f"d{k}", fwd.sparsity_in(n_in + n_out + k)) for k in range(n_in)]
-    xd, pd, csd = seed[0], seed[2], seed[3:]
-    x1, lam, its, conv = step(xs, t1, ps, *cs)
-    sens = fwd(xs, t1, ps, *cs, x1, lam, its, conv, xd, ca.MX.zeros(1, D), pd, *csd)
     b_ax = ca.DM(rs.rows["bit_axial"]).T
     b_t = ca.DM(rs.rows["bit_torsion"]).T
-    v1, v1d = x1[n : 2 * n], sens[0][n : 2 * n, :]
-    aug = ca.Function(
-        "sensitivity_step",
-        [xs, xd, t1, ps, pd, *cs, *csd],
-        [x1, sens[0], ca.mtimes(b_ax, v1), ca.mtimes(b_t, v1),
-         ca.mtimes(b_ax, v1d), ca.mtimes(b_t, v1d), conv],
-    )  # fmt: skip
+    n_c = len(CONSTANTS)
+    if sym.nonlinear is None:
+        aug = tangent_step(rs, sym, D)
+    else:
+        # the full nonlinear forces: CasADi's forward derivative of the step around it
+        step, fwd = sym.step, sym.step.forward(D)
+        xs, t1, ps = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", 4)
+        cs = [ca.MX.sym(nm, step.sparsity_in(3 + k)) for k, nm in enumerate(CONSTANTS)]
+        # the seeds' sparsities: fwd's inputs are (nominal inputs, nominal outputs, seeds)
+        n_in, n_out = step.n_in(), step.n_out()
+        seed = [ca.MX.sym(f"d{k}", fwd.sparsity_in(n_in + n_out + k)) for k in range(n_in)]
+        xd, pd, csd = seed[0], seed[2], seed[3:]
+        x1, lam, its, conv = step(xs, t1, ps, *cs)
+        sens = fwd(xs, t1, ps, *cs, x1, lam, its, conv, xd, ca.MX.zeros(1, D), pd, *csd)
+        v1, v1d = x1[n : 2 * n], sens[0][n : 2 * n, :]
+        aug = ca.Function(
+            "sensitivity_step",
+            [xs, xd, t1, ps, pd, *cs, *csd],
+            [x1, sens[0], ca.mtimes(b_ax, v1), ca.mtimes(b_t, v1),
+             ca.mtimes(b_ax, v1d), ca.mtimes(b_t, v1d), conv],
+        )  # fmt: skip
     roll = chain(aug, chunk, 2, "sensitivity")
 
     p, p_dot = ca.MX.sym("p", 4), ca.MX.sym("p_dot", 4, D)
