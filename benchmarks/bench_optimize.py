@@ -1,16 +1,17 @@
 """The shipped robust study: each solver's wall time and simulations, and the cost of a gradient.
 
 Run: ``python benchmarks/bench_optimize.py [--study studies/robust_vs_nominal.toml]
-[--solvers ipopt scp] [--nominal]``
+[--solvers ipopt scp] [--nominal] [--workers N]``
 
 Prints, in one run: the build time of the problem (model, CasADi Functions, compiling the
-quantity Function and its AD Jacobian, or loading them from the cache), the wall time of one
-objective evaluation (all scenarios, values only) and of one objective-plus-gradient evaluation
-(values and the Jacobians of every scenario, chain rule through the Beta scenarios) at the start
-point, best of 3 at fresh points, and their ratio; then for each solver: status, iterations,
-wall time, simulations (values only) and simulations with gradients, and the E[ROP] found, with
-the relative difference between the solvers (target: within 1 %) and the total against the
-10-minute target. Nothing is asserted.
+quantity Function and its forward sensitivities, or loading them from the cache; with
+``--workers`` the start of the worker processes too), the wall time of one objective evaluation
+(all scenarios, values only) and of one objective-plus-gradient evaluation (values and the
+forward sensitivities of every scenario along the three decisions, chain rule through the Beta
+scenarios) at the start point, best of 3 at fresh points, and their ratio; then for each
+solver: status, iterations, wall time, simulations (values only) and simulations with
+gradients, and the E[ROP] found, with the relative difference between the solvers (target:
+within 1 %) and the total against the 10-minute target. Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -33,6 +34,9 @@ def main() -> None:
     ap.add_argument("--study", default=str(root / "studies" / "robust_vs_nominal.toml"))
     ap.add_argument("--solvers", nargs="+", default=["ipopt", "scp"])
     ap.add_argument("--nominal", action="store_true", help="the nominal problem instead")
+    ap.add_argument(
+        "--workers", type=int, default=None, help="the scenarios on N local processes (N > 1)"
+    )
     args = ap.parse_args()
 
     from drillopt.optim.problem import ScenarioEvaluator
@@ -41,7 +45,7 @@ def main() -> None:
 
     study = load_study(args.study)
     t0 = time.perf_counter()
-    ev = ScenarioEvaluator.from_study(study, nominal=args.nominal)
+    ev = ScenarioEvaluator.from_study(study, nominal=args.nominal, workers=args.workers)
     build = time.perf_counter() - t0
     z0 = study.start_point()
     K = ev.rule(float(z0[0])).weights.size
@@ -68,7 +72,8 @@ def main() -> None:
         (
             "one objective + gradient evaluation",
             f"{tg:.3f} s",
-            f"{K} simulations with AD Jacobians; ratio {tg / tv:.1f} x the objective alone",
+            f"{K} simulations with forward sensitivities; ratio {tg / tv:.1f} x the objective "
+            "alone",
         ),
     ]
     found = {}

@@ -50,9 +50,16 @@ import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
 
 from drillopt.dynamics.compile import compiled, find_compiler  # noqa: E402
+from drillopt.dynamics.engine import Engine  # noqa: E402
+from drillopt.dynamics.kernel import batch_kernel  # noqa: E402
 from drillopt.dynamics.newmark import build_functions  # noqa: E402
 from drillopt.dynamics.reference import NumpyReference  # noqa: E402
-from drillopt.dynamics.simulation import DEFAULT_CHUNK, simulate, simulator  # noqa: E402
+from drillopt.dynamics.simulation import (  # noqa: E402
+    DEFAULT_CHUNK,
+    SIMULATE_SERIES,
+    simulate,
+    simulator,
+)
 from drillopt.dynamics.system import DynamicsOptions, reduced_system  # noqa: E402
 from drillopt.io.casefile import load_case  # noqa: E402
 from drillopt.reduced.model import build_model  # noqa: E402
@@ -129,22 +136,12 @@ def matmul_rate(n: int = 1000, repeat: int = 5) -> float:
 
 
 def kernel_time(sim, p, repeat: int) -> float:
-    """Wall time of the rollout calls alone over the run (outputs stay CasADi DMs)."""
-    out = sim.setup.function(p)
-    consts, x0 = out[:-1], out[-1]
-    f = sim.rollout.function
-    opts = sim.system.options
-    n_chunks = -(-opts.n_steps // sim.chunk)
-    pd = ca.DM(p)
-
-    def go():
-        x = x0
-        for k in range(n_chunks):
-            res = f.call([x, ca.DM(k * sim.chunk * opts.dt), pd, *consts])
-            x = res[0][:, -1]
-        return x
-
-    t, _ = _best(go, repeat)
+    """Wall time of the engine with one series (the ROP) kept: the kernel calls and the loop,
+    without the per-node series and the Result of Simulator.run."""
+    eng = Engine(sim.system, sim.symbolic, sim.setup, 1, sim.chunk, ("rop",))
+    P = np.asarray(p, float)[None, :]
+    eng.run(P)
+    t, _ = _best(lambda: eng.run(P), repeat)
     return t
 
 
@@ -173,7 +170,7 @@ def _nonlinear_rows(row, case, model, opts, p, t_run, res, repeat: int) -> None:
         f"{t_nl / t_run:.1f} x the run without them (same benchmark); the seed: ~3600 s",
     )
     row(
-        "  rollout kernel only",
+        "  kernel, one series",
         f"{t_kern:.3f} s",
         f"mean iterations per step {its.mean():.3f} (without them {its_lin.mean():.3f}), "
         f"max {its.max()}",
@@ -232,7 +229,7 @@ def main() -> None:
     def functions():
         rs = reduced_system(case, model.reduced, opts)
         sym = build_functions(rs)
-        return rs, sym, sym.rollout(chunk)
+        return rs, sym, batch_kernel(rs, sym, 1, chunk, SIMULATE_SERIES).chunk
 
     t_fun, (rs, sym, roll) = _best(functions, args.repeat)
     n_el, n_modes = model.fe.mesh.n_elements, rs.n
@@ -243,7 +240,11 @@ def main() -> None:
         f"dt = {opts.dt:g} s, {opts.n_steps} steps, {opts.method}, chunk {chunk} steps",
     )
     row("build model", f"{t_model:.3f} s", f"best of {args.repeat}")
-    row("build CasADi Functions", f"{t_fun:.3f} s", "reduced system, setup, step, rollout")
+    row(
+        "build CasADi Functions",
+        f"{t_fun:.3f} s",
+        "reduced system, setup, step, batch kernel (B = 1)",
+    )
 
     cc = find_compiler()
     saved_cache = os.environ.get("DRILLOPT_CACHE_DIR")
@@ -286,10 +287,10 @@ def main() -> None:
                 f"{opts.t_end / t_run:.0f} x real time",
             )
             row(
-                "  rollout kernel only",
+                "  kernel, one series",
                 f"{t_kernel:.3f} s",
-                f"compiled calls; the other {t_run - t_kernel:.3f} s: outputs to NumPy, "
-                "post-processing, Result",
+                f"the engine keeping the ROP only; the other {t_run - t_kernel:.3f} s: the "
+                "per-node series and the Result",
             )
 
             vm = simulator(case, opts, model=model, compiler=None)

@@ -324,6 +324,7 @@ def optimize(
     solver: str = "ipopt",
     compile: bool = True,
     verbose: bool = False,
+    workers: int | None = None,
 ) -> SolveResult:
     """The robust (or, with ``nominal=True``, the nominal) setpoint of a study
     (``drillopt optimize``): max E[ROP] under its limits (docs/optimization.md).
@@ -340,6 +341,9 @@ def optimize(
         Compile to C (cached); False: CasADi's virtual machine.
     verbose : bool
         Solver output.
+    workers : int, optional
+        More than 1: the scenarios of each evaluation on that many local processes (the same
+        numbers as in this process).
 
     Returns
     -------
@@ -354,6 +358,7 @@ def optimize(
         solver=solver,
         compiler="auto" if compile else None,
         verbose=verbose,
+        workers=workers,
     )
     return res
 
@@ -378,7 +383,8 @@ def compare(
     solver : {"ipopt", "scp"}
         The solver of both problems.
     workers : int, optional
-        Worker processes of the Monte Carlo sets.
+        Worker processes of the Monte Carlo sets (default one per core) and, when more than
+        1, of the optimiser's scenarios (default: in this process).
     verify : bool
         Run the verification grid.
     compile : bool

@@ -42,7 +42,12 @@ def add_parser(sub) -> None:
     )
     c.add_argument("study", help="study TOML file")
     c.add_argument("--solver", choices=("ipopt", "scp"), default="ipopt")
-    c.add_argument("--workers", type=int, help="worker processes of the Monte Carlo sets")
+    c.add_argument(
+        "--workers",
+        type=int,
+        help="worker processes of the Monte Carlo sets (default one per core) and, when > 1, "
+        "of the optimiser's scenarios",
+    )
     c.add_argument("--no-grid", action="store_true", help="skip the verification grid")
     c.add_argument("--no-compile", action="store_true", help="CasADi virtual machine")
     c.add_argument("--plot-dir", metavar="DIR", help="histograms, map, solver convergence")

@@ -46,6 +46,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         solver=args.solver,
         verbose=args.verbose,
         compiler=None if args.no_compile else "auto",
+        workers=args.workers,
     )
     emit(json_clean(res.to_dict()), args, lambda: solve_text(res))
     return 0 if res.success else 1
@@ -66,6 +67,11 @@ def add_parser(sub) -> None:
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--out", metavar="FILE", help="write the result as JSON")
     o.add_argument("--verbose", action="store_true", help="solver output")
+    o.add_argument(
+        "--workers",
+        type=int,
+        help="evaluate the scenarios on N local processes (N > 1; same numbers as serially)",
+    )
     o.add_argument("--no-compile", action="store_true", help="CasADi virtual machine")
     o.add_argument("--quiet", action="store_true", help="no progress on stderr")
     o.set_defaults(func=cmd_optimize)

@@ -40,6 +40,7 @@ from drillopt.dynamics.newmark import (
     SymbolicSystem,
     contact_free_bound,
     correction_body,
+    iteration_switch,
     unbalance_force,
 )
 from drillopt.dynamics.system import ReducedSystem
@@ -358,13 +359,10 @@ def batch_kernel(
     if opts.contact:
         free = correction_body(rs, sp, nl, with_contact=False, freeze=True)
         free = free.map("body_free_b", "serial", B, red, [])
-    ins = [ca.MX.sym(f"i{k}", body.sparsity_in(k)) for k in range(body.n_in())]
-    skip = ca.Function("skip_b", ins, [ins[0], ins[1], ca.MX.zeros(1, B)])
-    if free is None:
-        iterate = ca.Function.if_else("iterate_b", skip, body)
-    else:
-        iterate = ca.Function.conditional("iterate_b", [skip, free], body)
     bound = contact_free_bound(rs)
+    iterate = iteration_switch(
+        "iterate_b", body, free, bound, h, lambda i: [i[0], i[1], ca.MX.zeros(1, B)]
+    )
     lat_fn = lateral_function(rs)
     n_nodes = lat_fn.size1_out(0)
     lat_b = lat_fn.map("lateral_b", "serial", B, [], [])
@@ -427,12 +425,7 @@ def batch_kernel(
     for _ in range(opts.max_iter):
         iters = iters + (1 - done)
         all_done = ca.mmin(done)
-        if free is None:
-            which = all_done
-        else:
-            qk = qt + BETA * h * h * ak
-            which = ca.if_else(all_done, 0, ca.if_else(bound.is_free(qk), 1, 2))
-        ak, fk, err = iterate(which, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], ps, done)
+        ak, fk, err = iterate(all_done, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], ps, done)
         done = ca.logic_or(done, err < opts.tol)
     q1 = qt + BETA * h * h * ak
     v1 = vt + GAMMA * h * ak

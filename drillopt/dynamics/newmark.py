@@ -395,6 +395,32 @@ def correction_body(
     return ca.Function(name, mx_ins, body_sx(*mx_ins, fm))
 
 
+def iteration_switch(
+    name: str,
+    body: ca.Function,
+    free: ca.Function | None,
+    bound: ContactFreeBound,
+    h: float,
+    skip_outputs,
+) -> ca.Function:
+    """One unrolled correction iteration: (stop, *body inputs) -> body outputs.
+
+    With stop nonzero nothing is computed (``skip_outputs(inputs)``: the iterate unchanged), so
+    the iterations after convergence cost only this test; otherwise the contact-free body
+    ``free`` when :class:`ContactFreeBound` says no node can touch at q = q~ + beta h^2 a_k
+    (inputs 2 and 0), else ``body``.
+    """
+    ins = [ca.MX.sym(f"i{k}", body.sparsity_in(k)) for k in range(body.n_in())]
+    if free is None:
+        advance = body
+    else:
+        choose = ca.Function.if_else(f"{name}_choose", free, body)
+        qk = ins[2] + BETA * h * h * ins[0]
+        advance = ca.Function(f"{name}_advance", ins, choose(bound.is_free(qk), *ins))
+    skip = ca.Function(f"{name}_skip", ins, skip_outputs(ins))
+    return ca.Function.if_else(name, skip, advance)
+
+
 #: Names of the per-run constants computed by the setup Function, in order.
 CONSTANTS = ("P", "pc", "Pl", "sc", "C", "K", "PB", "G", "f_const")
 
@@ -435,13 +461,8 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     # -- one correction iteration (SX); the contact law skipped where no node can touch ---------
     body = correction_body(rs, sp, nl, with_contact=True)
     free = correction_body(rs, sp, nl, with_contact=False) if rs.options.contact else None
-    ins = [ca.MX.sym(f"i{k}", body.sparsity_in(k)) for k in range(body.n_in())]
-    skip = ca.Function("skip", ins, [ins[0], ins[1], 0])
-    if free is None:
-        iterate = ca.Function.if_else("iterate", skip, body)
-    else:
-        iterate = ca.Function.conditional("iterate", [skip, free], body)
     bound = contact_free_bound(rs)
+    iterate = iteration_switch("iterate", body, free, bound, h, lambda i: [i[0], i[1], 0])
 
     # -- the step (MX) ------------------------------------------------------------------------
     x, tm, pm = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", 4)
@@ -466,12 +487,7 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     done, iters = ca.MX(0), ca.MX(0)
     for _ in range(opts.max_iter):
         iters = iters + (1 - done)
-        if free is None:
-            which = done
-        else:
-            # 0: converged (skip), 1: no node can touch the wall (no contact law), 2: full body
-            which = ca.if_else(done, 0, ca.if_else(bound.is_free(qt + BETA * h * h * ak), 1, 2))
-        ak, fk, err = iterate(which, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], pm)
+        ak, fk, err = iterate(done, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], pm)
         done = ca.logic_or(done, err < opts.tol)
     q1 = qt + BETA * h * h * ak
     v1 = vt + GAMMA * h * ak

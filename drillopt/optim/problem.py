@@ -35,6 +35,7 @@ from drillopt.dynamics.newmark import build_functions
 from drillopt.dynamics.system import reduced_system
 from drillopt.fe.fluid import fluid_state
 from drillopt.optim.limits import BUCKLING, STICK_SLIP, LimitArrays, LimitKind, limit_kind
+from drillopt.optim.parallel import ScenarioPool, ScenarioSpec
 from drillopt.optim.quantities import (
     QUANTITIES,
     SMOOTH,
@@ -164,10 +165,18 @@ class ScenarioEvaluator:
     gradient_simulations: int = 0
     build_time_s: float = 0.0
     cache: FIFOCache = field(default_factory=lambda: FIFOCache(maxsize=EVALUATION_CACHE))
+    #: workers that evaluate the scenarios (:mod:`drillopt.optim.parallel`); None: this process
+    pool: ScenarioPool | None = None
 
     @classmethod
     def from_study(
-        cls, study: Study, nominal: bool = False, compiler: str | None = "auto"
+        cls,
+        study: Study,
+        nominal: bool = False,
+        compiler: str | None = "auto",
+        workers: int | None = None,
+        executor: str = "processes",
+        scheduler: str | None = None,
     ) -> ScenarioEvaluator:
         """Build (or load from the code cache) the compiled Functions of a study's problem.
 
@@ -181,7 +190,19 @@ class ScenarioEvaluator:
         compiler : str or None
             The C compiler of :func:`drillopt.dynamics.compile.compiled` (None: CasADi's
             virtual machine).
+        workers : int, optional
+            More than 1 (or a Dask ``scheduler``): the scenarios of each evaluation run in
+            parallel on that many workers (:class:`drillopt.optim.parallel.ScenarioPool`), with
+            the same numbers as in this process.
+        executor : {"processes", "dask"}
+            Where the workers run.
+        scheduler : str, optional
+            Address of a running Dask scheduler (implies ``executor="dask"``).
         """
+        if workers is not None and (
+            isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1
+        ):
+            raise ValueError(f"workers: got {workers!r}, expected an integer >= 1")
         t0 = time.perf_counter()
         case = study.case
         model = study_model(study)
@@ -207,6 +228,15 @@ class ScenarioEvaluator:
         jac_c = compiled(jac.map(K), compiler).function
         crit = study_critical_bit_force(study, model)
         fl1 = fluid_state(case, model.fe.mesh, 1.0)
+        pool = None
+        if scheduler is not None or (workers is not None and workers > 1):
+            spec = ScenarioSpec(case, opts, (t_a, t_b), tau_w, tau_f, compiler)
+            pool = ScenarioPool(
+                spec,
+                "dask" if scheduler is not None else executor,
+                workers if workers is not None else 2,
+                scheduler,
+            )
         return cls(
             study=study,
             nominal=nominal,
@@ -220,6 +250,7 @@ class ScenarioEvaluator:
             a_bit=math.pi * case.borehole.diameter**2 / 4,
             a_inner=float(case.sections[0].inner_area),
             build_time_s=time.perf_counter() - t0,
+            pool=pool,
         )
 
     def evaluate(self, z: Sequence[float], derivatives: bool = True) -> Evaluation:
@@ -242,7 +273,7 @@ class ScenarioEvaluator:
             for k in range(K):
                 seeds[:3, 3 * k : 3 * k + 3] = np.eye(3)
                 seeds[3, 3 * k] = sc.d_deviations[k]
-            q, dq = self.jac(P, seeds)
+            q, dq = self.pool.evaluate(P, seeds) if self.pool else self.jac(P, seeds)
             dq = np.array(dq)  # (len(QUANTITIES), 3 K): scenario k in columns 3k .. 3k + 2
             self.gradient_simulations += K
             for k in range(K):
@@ -250,7 +281,7 @@ class ScenarioEvaluator:
                 for n, i in idx.items():
                     grads[n][k] = blk[i].copy()
         else:
-            q = self.fun(P)
+            q = self.pool.evaluate(P)[0] if self.pool else self.fun(P)
             self.simulations += K
         vals = np.array(q).T  # (K, len(QUANTITIES))
         u = float(z[1])

@@ -81,6 +81,7 @@ def optimize(
     z_start: Sequence[float] | None = None,
     compiler: str | None = "auto",
     verbose: bool = False,
+    workers: int | None = None,
 ) -> tuple[SolveResult, ScenarioEvaluator]:
     """Solve the study's nominal or robust problem.
 
@@ -100,6 +101,9 @@ def optimize(
         C compiler of the Functions (None: CasADi's virtual machine).
     verbose : bool
         Solver output.
+    workers : int, optional
+        More than 1: each evaluation's scenarios on that many local processes
+        (:class:`drillopt.optim.parallel.ScenarioPool`; the same numbers as serially).
 
     Returns
     -------
@@ -111,7 +115,9 @@ def optimize(
     if solver not in SOLVERS:
         raise ValueError(f"solver: got {solver!r}, expected one of {SOLVERS}")
     if evaluator is None:
-        evaluator = ScenarioEvaluator.from_study(study, nominal=nominal, compiler=compiler)
+        evaluator = ScenarioEvaluator.from_study(
+            study, nominal=nominal, compiler=compiler, workers=workers
+        )
     lo, hi = study.bounds()
     z0 = study.start_point() if z_start is None else np.asarray(z_start, float)
     K = evaluator.rule(float(z0[0])).weights.size
@@ -360,7 +366,8 @@ def compare(
     solver : {"ipopt", "scp"}
         The solver of both problems.
     workers : int, optional
-        Worker processes of the Monte Carlo sets.
+        Worker processes of the Monte Carlo sets (default one per core) and, when more than
+        1, of the optimiser's scenarios (default: in this process).
     verify : bool
         Run the verification grid.
     log : callable, optional
@@ -385,7 +392,9 @@ def compare(
     evaluators = {}
     for name, nominal in (("nominal", True), ("robust", False)):
         say(f"solving the {name} problem with {solver}...")
-        res, ev = optimize(study, nominal=nominal, solver=solver, compiler=compiler)
+        res, ev = optimize(
+            study, nominal=nominal, solver=solver, compiler=compiler, workers=workers
+        )
         results[name], evaluators[name] = res, ev
         say(
             f"  {res.status} after {res.iterations} iterations, {res.wall_time_s:.0f} s: "

@@ -22,6 +22,7 @@ from drillopt.dynamics.newmark import (
     SymbolicSystem,
     contact_free_bound,
     correction_body,
+    iteration_switch,
     unbalance_force,
 )
 from drillopt.dynamics.system import ReducedSystem
@@ -62,14 +63,11 @@ def tangent_step(rs: ReducedSystem, sym: SymbolicSystem, directions: int) -> ca.
     free = None
     if opts.contact:
         free = _body_with_tangents(correction_body(rs, sp, None, with_contact=False), D)
-    ins = [ca.MX.sym(f"i{k}", body.sparsity_in(k)) for k in range(body.n_in())]
     n_body = body.n_in() // 2
-    skip = ca.Function("skip_t", ins, [ins[0], ins[1], 0, ins[n_body], ins[n_body + 1]])
-    if free is None:
-        iterate = ca.Function.if_else("iterate_t", skip, body)
-    else:
-        iterate = ca.Function.conditional("iterate_t", [skip, free], body)
     bound = contact_free_bound(rs)
+    iterate = iteration_switch(
+        "iterate_t", body, free, bound, h, lambda i: [i[0], i[1], 0, i[n_body], i[n_body + 1]]
+    )
 
     x, xd = ca.MX.sym("x", 3 * n), ca.MX.sym("x_dot", 3 * n, D)
     t1, p, pd = ca.MX.sym("t1"), ca.MX.sym("p", 4), ca.MX.sym("p_dot", 4, D)
@@ -107,12 +105,8 @@ def tangent_step(rs: ReducedSystem, sym: SymbolicSystem, directions: int) -> ca.
     consts = [cs["P"], cs["PB"], cs["G"], p]
     consts_d = [csd["P"], csd["PB"], csd["G"], pd]
     for _ in range(opts.max_iter):
-        if free is None:
-            which = done
-        else:
-            which = ca.if_else(done, 0, ca.if_else(bound.is_free(qt + BETA * h * h * ak), 1, 2))
         ak, fk, err, akd, fkd = iterate(
-            which, ak, fk, qt, vt, al, *consts, akd, fkd, qtd, vtd, ald, *consts_d
+            done, ak, fk, qt, vt, al, *consts, akd, fkd, qtd, vtd, ald, *consts_d
         )
         done = ca.logic_or(done, err < opts.tol)
     q1, v1 = qt + BETA * h * h * ak, vt + GAMMA * h * ak

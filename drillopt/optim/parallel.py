@@ -1,0 +1,187 @@
+"""The optimiser's scenarios in parallel, on the executors of Monte Carlo.
+
+An evaluation of the robust problem runs K scenarios at one setpoint (values, or values and
+forward sensitivities). :class:`ScenarioPool` cuts the K columns into one contiguous part per
+worker and evaluates the parts on local processes (``"processes"``, spawned, one BLAS thread
+each) or on a Dask cluster (``"dask"``); each worker builds the scenario Functions of the
+study once (:func:`scenario_functions`: compiled, or loaded from the code cache) and evaluates
+its columns one by one with the single-scenario Functions. A scenario's numbers are those of
+the same Function whatever the worker and the number of workers, and the same as the serial
+evaluator's mapped Function, column by column (tests/test_parallel_optim.py).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import pickle
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from drillopt.dynamics.system import DynamicsOptions
+from drillopt.io.case import Case
+
+#: where the scenarios of an evaluation run
+POOL_EXECUTORS = ("processes", "dask")
+
+
+@dataclass(frozen=True)
+class ScenarioSpec:
+    """What a worker needs to build the scenario Functions of a study (plain, picklable data)."""
+
+    case: Case
+    options: DynamicsOptions
+    window: tuple[float, float]
+    tau_speed: float
+    tau_force: float
+    compiler: str | None = "auto"
+
+    def key(self) -> str:
+        return hashlib.sha256(pickle.dumps(self)).hexdigest()
+
+
+#: per process: the scenario Functions of each spec built here
+_BUILT: dict[str, tuple] = {}
+
+
+def scenario_functions(spec: ScenarioSpec):
+    """(quantities p -> q, sensitivities (p, p_dot (4 x 3)) -> (q, dq)) of one scenario,
+    compiled (cached), built once per process and spec."""
+    key = spec.key()
+    if key not in _BUILT:
+        from drillopt.dynamics.compile import compiled
+        from drillopt.dynamics.newmark import build_functions
+        from drillopt.dynamics.system import reduced_system
+        from drillopt.optim.quantities import Window, quantity_function, sensitivity_function
+        from drillopt.reduced.model import build_model
+
+        model = build_model(spec.case)
+        rs = reduced_system(spec.case, model.reduced, spec.options)
+        sym = build_functions(rs)
+        win = Window(spec.window[0], spec.window[1], spec.options.dt)
+        fun = quantity_function(rs, sym, win, spec.tau_speed, spec.tau_force)
+        sen = sensitivity_function(rs, sym, win, spec.tau_speed, spec.tau_force, directions=3)
+        _BUILT[key] = (compiled(fun, spec.compiler).function, compiled(sen, spec.compiler).function)
+    return _BUILT[key]
+
+
+def evaluate_columns(
+    spec: ScenarioSpec, P: np.ndarray, seeds: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Scenarios P (4 x k) one by one: q (7 x k), and dq (7 x 3k) when ``seeds`` (4 x 3k)."""
+    fun, sen = scenario_functions(spec)
+    k = P.shape[1]
+    if seeds is None:
+        return np.hstack([np.array(fun(P[:, j])) for j in range(k)]), None
+    outs = [sen(P[:, j], seeds[:, 3 * j : 3 * j + 3]) for j in range(k)]
+    q = np.hstack([np.array(o[0]) for o in outs])
+    dq = np.hstack([np.array(o[1]) for o in outs])
+    return q, dq
+
+
+def _warm(spec: ScenarioSpec) -> None:
+    scenario_functions(spec)
+
+
+class ScenarioPool:
+    """Workers that evaluate the columns of an evaluation (module docstring).
+
+    Parameters
+    ----------
+    spec : ScenarioSpec
+        The study's scenario Functions.
+    executor : {"processes", "dask"}
+        Local processes, or a Dask cluster.
+    workers : int
+        Processes (for "dask" without ``scheduler``: a LocalCluster of that many).
+    scheduler : str, optional
+        Address of a running Dask scheduler.
+    """
+
+    def __init__(
+        self,
+        spec: ScenarioSpec,
+        executor: str = "processes",
+        workers: int = 2,
+        scheduler: str | None = None,
+    ) -> None:
+        if executor not in POOL_EXECUTORS:
+            raise ValueError(f"executor: got {executor!r}, expected one of {POOL_EXECUTORS}")
+        if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+            raise ValueError(f"workers: got {workers!r}, expected an integer >= 1")
+        self.spec, self.executor, self.workers = spec, executor, int(workers)
+        self._cluster = None
+        if executor == "processes":
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            from drillopt.uq.executors import single_threaded_children
+
+            with single_threaded_children():
+                self._pool = ProcessPoolExecutor(
+                    max_workers=self.workers,
+                    mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_warm,
+                    initargs=(spec,),
+                )
+            self._finalizer = weakref.finalize(self, self._pool.shutdown, wait=True)
+        else:
+            try:
+                from distributed import Client, LocalCluster
+            except ImportError as err:  # pragma: no cover - depends on the installation
+                raise ImportError(
+                    "executor 'dask' needs the 'distributed' package: pip install 'drillopt[dask]'"
+                ) from err
+            if scheduler is None:
+                from drillopt.uq.executors import single_threaded_children
+
+                with single_threaded_children() as env:
+                    self._cluster = LocalCluster(
+                        n_workers=self.workers,
+                        threads_per_worker=1,
+                        processes=True,
+                        dashboard_address=None,
+                        env=env,
+                    )
+            self._pool = Client(scheduler if scheduler is not None else self._cluster)
+            self._finalizer = weakref.finalize(self, _close_dask, self._pool, self._cluster)
+
+    def evaluate(
+        self, P: np.ndarray, seeds: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The K columns of P (4 x K) in parts, one per worker; results in column order."""
+        P = np.asarray(P, float)
+        K = P.shape[1]
+        parts = [c for c in np.array_split(np.arange(K), min(self.workers, K)) if c.size]
+        futures = []
+        for cols in parts:
+            sd = None if seeds is None else seeds[:, 3 * cols[0] : 3 * cols[-1] + 3]
+            args = (evaluate_columns, self.spec, P[:, cols], sd)
+            if self.executor == "processes":
+                futures.append(self._pool.submit(*args))
+            else:
+                futures.append(self._pool.submit(*args, pure=False))
+        results = [f.result() for f in futures]
+        q = np.hstack([r[0] for r in results])
+        dq = None if seeds is None else np.hstack([r[1] for r in results])
+        return q, dq
+
+    def close(self) -> None:
+        """Shut the workers down (also done when the pool is garbage-collected)."""
+        self._finalizer()
+
+
+def _close_dask(client, cluster) -> None:
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+__all__ = [
+    "POOL_EXECUTORS",
+    "ScenarioPool",
+    "ScenarioSpec",
+    "evaluate_columns",
+    "scenario_functions",
+]
