@@ -37,13 +37,29 @@ def main() -> None:
     ap.add_argument(
         "--workers", type=int, default=None, help="the scenarios on N local processes (N > 1)"
     )
+    ap.add_argument(
+        "--nonlinear", action="store_true", help="the full nonlinear forces on (f_ke + f_se)"
+    )
+    ap.add_argument(
+        "--eccentricity", type=float, default=0.0, help="collar mass eccentricity, m (default 0)"
+    )
     args = ap.parse_args()
+
+    import dataclasses
 
     from drillopt.optim.problem import ScenarioEvaluator
     from drillopt.optim.run import optimize
     from drillopt.optim.studyfile import load_study
 
     study = load_study(args.study)
+    if args.nonlinear or args.eccentricity:
+        case = study.case
+        case = dataclasses.replace(
+            case,
+            model=dataclasses.replace(case.model, nonlinear_forces=bool(args.nonlinear)),
+            excitation=dataclasses.replace(case.excitation, eccentricity=args.eccentricity),
+        )
+        study = dataclasses.replace(study, case=case)
     t0 = time.perf_counter()
     ev = ScenarioEvaluator.from_study(study, nominal=args.nominal, workers=args.workers)
     build = time.perf_counter() - t0
@@ -64,7 +80,9 @@ def main() -> None:
     print(
         f"# bench_optimize: {study.name}, {problem} problem, {K} scenario(s) "
         f"({study.scenarios.rule}), runs of {study.simulation.t_end:g} s, window "
-        f"[{t_a:g}, {t_b:g}] s, dt {study.simulation.dt:g} s"
+        f"[{t_a:g}, {t_b:g}] s, dt {study.simulation.dt:g} s; full nonlinear forces "
+        f"{'on' if ev.system.nonlinear is not None else 'off'}, eccentricity "
+        f"{1e3 * ev.system.options.eccentricity:g} mm, workers {args.workers or 1}"
     )
     rows = [
         ("build (model, Functions, compile or cache)", f"{build:.1f} s", ""),

@@ -20,8 +20,14 @@ What it holds:
 
 Timings, file paths and the backend are left out; everything else, floats included, must be
 identical. ``tests/test_acceptance.py`` compares a fresh capture with the stored
-``tests/data/acceptance_reference.json``, taken at commit 1d3d02e, before the package was laid
-out by stage.
+``tests/data/acceptance_reference.json``. It was taken at commit 1d3d02e, before the package was
+laid out by stage, and taken again with the batch kernel of issue 11, which changes results on
+purpose: the contact ramp of compact support makes the contact force out of contact exactly 0
+(it was 7e-6 N), the window metrics are accumulated inside the kernel, and the optimiser's
+gradients are forward sensitivities (the same derivative summed in another order). Against the
+first reference every other float agreed within 4e-12 relative, except the SCP solver's
+trust-region diagnostics, which are differences of nearly equal numbers (up to 1.9e-7 relative;
+the solutions within 1e-15): ``python tests/acceptance.py compare OLD NEW --rtol 4e-12``.
 """
 
 from __future__ import annotations
