@@ -7,7 +7,8 @@ stage for 56 and 560 elements (the seed mesh and ten times finer). No timing is 
 from __future__ import annotations
 
 import argparse
-import time
+
+from tables import best
 
 from drillopt.fe import assemble
 from drillopt.io.casefile import load_case
@@ -15,23 +16,14 @@ from drillopt.reduced.modes import compute_modes, reduce
 from drillopt.reduced.prestress import critical_bit_force, prestress
 
 
-def _best(fn, repeat: int):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
 def run(refine: int, repeat: int) -> dict[str, float]:
-    t_load, base = _best(lambda: load_case("ritto2009"), repeat)
+    t_load, base = best(lambda: load_case("ritto2009"), repeat)
     case = base.refined(refine)
-    t_asm, fe = _best(lambda: assemble(case), repeat)
-    t_pre, _ = _best(lambda: prestress(fe), repeat)
-    t_cr, _ = _best(lambda: critical_bit_force(fe, fe.fluid()), repeat)
-    t_modes, modes = _best(lambda: compute_modes(fe), repeat)
-    t_red, _ = _best(lambda: reduce(fe, modes=modes), repeat)
+    t_asm, fe = best(lambda: assemble(case), repeat)
+    t_pre, _ = best(lambda: prestress(fe), repeat)
+    t_cr, _ = best(lambda: critical_bit_force(fe, fe.fluid()), repeat)
+    t_modes, modes = best(lambda: compute_modes(fe), repeat)
+    t_red, _ = best(lambda: reduce(fe, modes=modes), repeat)
     return {
         "elements": case.n_elements,
         "dofs": fe.n_dofs,

@@ -48,6 +48,7 @@ import time  # noqa: E402
 
 import casadi as ca  # noqa: E402
 import numpy as np  # noqa: E402
+from tables import best, print_table  # noqa: E402
 
 from drillopt.dynamics.compile import compiled, find_compiler  # noqa: E402
 from drillopt.dynamics.engine import Engine  # noqa: E402
@@ -78,15 +79,6 @@ _SX_OTHER = {ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT, ca.OP_AND, ca.OP
 _MX_ELEMENTWISE = {ca.OP_ADD, ca.OP_SUB, ca.OP_MUL, ca.OP_DIV, ca.OP_NEG, ca.OP_SQ, ca.OP_SQRT,
                    ca.OP_FABS, ca.OP_FMAX, ca.OP_FMIN, ca.OP_TWICE, ca.OP_INV}  # fmt: skip
 _NO_DATA = {ca.OP_CONST, ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_PARAMETER}
-
-
-def _best(fn, repeat: int):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def sx_flops(fun: ca.Function) -> tuple[int, int]:
@@ -131,7 +123,7 @@ def matmul_rate(n: int = 1000, repeat: int = 5) -> float:
     rng = np.random.default_rng(0)
     a, b = rng.standard_normal((n, n)), rng.standard_normal((n, n))
     a @ b
-    t, _ = _best(lambda: a @ b, repeat)
+    t, _ = best(lambda: a @ b, repeat)
     return 2.0 * n**3 / t
 
 
@@ -141,7 +133,7 @@ def kernel_time(sim, p, repeat: int) -> float:
     eng = Engine(sim.system, sim.symbolic, sim.setup, 1, sim.chunk, ("rop",))
     P = np.asarray(p, float)[None, :]
     eng.run(P)
-    t, _ = _best(lambda: eng.run(P), repeat)
+    t, _ = best(lambda: eng.run(P), repeat)
     return t
 
 
@@ -159,7 +151,7 @@ def _nonlinear_rows(row, case, model, opts, p, t_run, res, repeat: int) -> None:
         f"f_ke + f_se on; first compile: rollout {sim.rollout.compile_time_s:.2f} s, "
         f"setup {sim.setup.compile_time_s:.2f} s ({sim.rollout.backend})",
     )
-    t_nl, res_nl = _best(lambda: sim.run(p), repeat)
+    t_nl, res_nl = best(lambda: sim.run(p), repeat)
     t_kern = kernel_time(sim, p, repeat)
     its, its_lin = res_nl["iterations"][1:], res["iterations"][1:]
     verdict = "meets" if t_nl <= TARGET_NONLINEAR_S else "misses"
@@ -192,7 +184,7 @@ def _nonlinear_rows(row, case, model, opts, p, t_run, res, repeat: int) -> None:
     for on in (False, True):
         ex = dataclasses.replace(opts, nonlinear=on, eccentricity=5e-3)
         s2 = simulator(case, ex, model=model)
-        t_ex, r_ex = _best(lambda s2=s2: s2.run(p), repeat)
+        t_ex, r_ex = best(lambda s2=s2: s2.run(p), repeat)
         label = "nonlinear" if on else "linear"
         row(
             f"{label}, eccentricity 5 mm: run",
@@ -223,7 +215,7 @@ def main() -> None:
         rows.append((name, value, note))
 
     # -- build ---------------------------------------------------------------------------------
-    t_model, model = _best(lambda: build_model(case), args.repeat)
+    t_model, model = best(lambda: build_model(case), args.repeat)
     chunk = max(1, min(DEFAULT_CHUNK, opts.n_steps))
 
     def functions():
@@ -231,7 +223,7 @@ def main() -> None:
         sym = build_functions(rs)
         return rs, sym, batch_kernel(rs, sym, 1, chunk, SIMULATE_SERIES).chunk
 
-    t_fun, (rs, sym, roll) = _best(functions, args.repeat)
+    t_fun, (rs, sym, roll) = best(functions, args.repeat)
     n_el, n_modes = model.fe.mesh.n_elements, rs.n
     row("case", f"{case.name}", f"{n_el} elements, {n_modes} modes")
     row(
@@ -277,7 +269,7 @@ def main() -> None:
             # -- runs ------------------------------------------------------------------------------
             sim = simulator(case, opts, model=model)
             p = sim.parameters()
-            t_run, res = _best(lambda: sim.run(p), args.repeat)
+            t_run, res = best(lambda: sim.run(p), args.repeat)
             t_kernel = kernel_time(sim, p, args.repeat)
             verdict = "meets" if t_run <= TARGET_S else "misses"
             row(
@@ -294,7 +286,7 @@ def main() -> None:
             )
 
             vm = simulator(case, opts, model=model, compiler=None)
-            t_vm, res_vm = _best(lambda: vm.run(p), args.repeat)
+            t_vm, res_vm = best(lambda: vm.run(p), args.repeat)
             row(
                 "run, CasADi virtual machine",
                 f"{t_vm:.3f} s",
@@ -379,12 +371,7 @@ def main() -> None:
             f"{100 * rate / peak:.1f} % of the matmul rate",
         )
 
-    w0 = max(len(r[0]) for r in rows)
-    w1 = max(len(r[1]) for r in rows)
-    print(f"{'quantity':<{w0}}  {'value':>{w1}}  note")
-    print(f"{'-' * w0}  {'-' * w1}  {'-' * 40}")
-    for name, value, note in rows:
-        print(f"{name:<{w0}}  {value:>{w1}}  {note}")
+    print_table(rows, rule=True)
 
 
 if __name__ == "__main__":

@@ -28,18 +28,10 @@ import argparse  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
+from tables import best, print_table  # noqa: E402
 
 TARGET_BATCH_S = 0.025
 TARGET_SINGLE_S = 0.060
-
-
-def _best(fn, repeat: int):
-    best, out = float("inf"), None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def main() -> None:
@@ -65,7 +57,7 @@ def main() -> None:
 
     sim = simulator(case, opts, model=model)
     p = sim.parameters()
-    t_single, res = _best(lambda: sim.run(p), max(args.repeat, 5))
+    t_single, res = best(lambda: sim.run(p), max(args.repeat, 5))
     verdict = "meets" if t_single <= TARGET_SINGLE_S else "misses"
     rows.append(
         (
@@ -82,7 +74,7 @@ def main() -> None:
         t0 = time.perf_counter()
         runner = ScenarioRunner(case, opts, batch=B, model=model)
         t_build = time.perf_counter() - t0
-        t_run, out = _best(lambda r=runner: r.run(dev), args.repeat)
+        t_run, out = best(lambda r=runner: r.run(dev), args.repeat)
         per = t_run / dev.size
         if ref is None:
             ref = out
@@ -105,12 +97,8 @@ def main() -> None:
             )
         )
 
-    w0 = max(len(r[0]) for r in rows)
-    w1 = max(len(r[1]) for r in rows)
     print(f"# bench_throughput: ritto2009, {args.t_end:g} s runs, dt = {opts.dt} s, one core")
-    print(f"{'quantity':<{w0}}  {'value':>{w1}}  note")
-    for name, value, note in rows:
-        print(f"{name:<{w0}}  {value:>{w1}}  {note}")
+    print_table(rows)
 
 
 if __name__ == "__main__":

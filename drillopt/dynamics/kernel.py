@@ -245,17 +245,7 @@ def observe_function(rs: ReducedSystem) -> ca.Function:
 
 
 #: the observe Function's series outputs, in order (after x, alive, acc)
-_OBSERVED = (
-    "rop",
-    "bit_speed",
-    "force_on_bit",
-    "torque_on_bit",
-    "top_drive_torque",
-    "iterations",
-    "converged",
-    "max_lateral_displacement",
-    "max_contact_force",
-)
+_OBSERVED = tuple(SCALAR_SERIES)
 
 
 def _factors(steps: int, largest: int = 16) -> list[int]:

@@ -18,7 +18,7 @@ import numpy as np
 from drillopt.dynamics.compile import CompiledFunction, compiled
 from drillopt.dynamics.engine import Engine
 from drillopt.dynamics.forces import bit_rock, contact
-from drillopt.dynamics.kernel import DIVERGENCE_LIMIT, NODE_SERIES
+from drillopt.dynamics.kernel import DIVERGENCE_LIMIT, NODE_SERIES, SCALAR_SERIES
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem, build_functions
 from drillopt.dynamics.results import Result
 from drillopt.dynamics.system import DynamicsOptions, ReducedSystem, reduced_system
@@ -27,15 +27,10 @@ from drillopt.reduced.model import Model, build_model
 
 #: Steps per call of the compiled rollout.
 DEFAULT_CHUNK = 1000
-#: the series of a single run (:meth:`Simulator.run`)
+#: the series of a single run (:meth:`Simulator.run`): the bit's and the top's, and the lateral
+#: ones at every node (their maxima over the nodes are not kept)
 SIMULATE_SERIES = (
-    "rop",
-    "bit_speed",
-    "force_on_bit",
-    "torque_on_bit",
-    "top_drive_torque",
-    "iterations",
-    "converged",
+    *(k for k in SCALAR_SERIES if not k.startswith("max_")),
     *NODE_SERIES,
 )
 
