@@ -30,7 +30,10 @@ instruction of the SX correction body (+, -, *, /, negation, square, sqrt, fabs,
 counts 1, comparisons and selects are listed apart and not counted) times the mean iterations per
 step of the run, plus the MX part of the step outside the body (2 nnz(A) for each sparse
 matrix-vector product A x, nnz of the result for elementwise operations, 2 n for a dot product).
-The per-run setup (the bordered inverse, once per run) is left out. Nothing is asserted.
+The body counted is the one the run takes: without the contact law when the run never touches
+the wall (the seed run), with it otherwise. This counts the single-column step of
+drillopt.dynamics.newmark, which the batch kernel's column computes bit for bit. The per-run
+setup (the bordered inverse, once per run) is left out. Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -91,6 +94,10 @@ def step_flops(step: ca.Function, mean_iterations: float) -> dict[str, float]:
     """Static FLOP count of one Newmark step (see the module docstring)."""
     body = step.find_function("body")
     body_flops, body_other = sx_flops(body)
+    try:
+        free_flops, _ = sx_flops(step.find_function("body_free"))
+    except RuntimeError:  # no contact law: one body
+        free_flops = body_flops
     outer, calls, other = 0, 0, 0
     for k in range(step.n_instructions()):
         op = step.instruction_id(k)
@@ -115,6 +122,8 @@ def step_flops(step: ca.Function, mean_iterations: float) -> dict[str, float]:
         "outer_compare": other,
         "body_calls_unrolled": calls,
         "flops_per_step": outer + mean_iterations * body_flops,
+        "free_body_flops": free_flops,
+        "flops_per_step_free": outer + mean_iterations * free_flops,
     }
 
 
@@ -346,13 +355,19 @@ def main() -> None:
     # -- floating-point rate -------------------------------------------------------------------
     its = res["iterations"][1:]
     fl = step_flops(sym.step, float(its.mean()))
-    total = fl["flops_per_step"] * opts.n_steps
+    # out of contact (the seed run) every iteration takes the body without the contact law
+    in_contact = float(res["contact_force"].max()) > 0
+    per_step = fl["flops_per_step"] if in_contact else fl["flops_per_step_free"]
+    total = per_step * opts.n_steps
     peak = matmul_rate()
     threads = ", ".join(f"{v}={os.environ.get(v)}" for v in _THREAD_VARS)
     row(
         "FLOPs per step",
-        f"{fl['flops_per_step']:.0f}",
-        f"static count: body {fl['body_flops']} x {its.mean():.2f} mean iterations + outer "
+        f"{per_step:.0f}",
+        f"static count: body {fl['body_flops'] if in_contact else fl['free_body_flops']} "
+        f"({'with' if in_contact else 'without'} the contact law: the run "
+        f"{'touches' if in_contact else 'never touches'} the wall; with it "
+        f"{fl['body_flops']}) x {its.mean():.2f} mean iterations + outer "
         f"{fl['outer_flops']} ({fl['body_compare_select']} compare/select in the body and the "
         f"{fl['body_calls_unrolled']} unrolled Switch calls not counted)",
     )

@@ -140,7 +140,13 @@ def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
     forces on, against central differences in f_c and Omega (virtual machine, short window)."""
     from drillopt.dynamics.newmark import build_functions
     from drillopt.dynamics.system import reduced_system
-    from drillopt.optim.quantities import QUANTITIES, Window, jacobian_function, quantity_function
+    from drillopt.optim.quantities import (
+        QUANTITIES,
+        Window,
+        jacobian_function,
+        quantity_function,
+        sensitivity_function,
+    )
 
     case, model = seed
     opts = DynamicsOptions(t_end=0.4, start="steady", nonlinear=True, initial_deflection=0.02)
@@ -151,6 +157,13 @@ def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
     jac = jacobian_function(fun)
     p0 = np.array([100e3, 1.5, 100 * np.pi / 30, 0.0])
     q0, J = (np.array(x) for x in jac(p0))
+    # the optimiser's forward sensitivities (CasADi's step.forward with the nonlinear forces)
+    sens = sensitivity_function(rs, sym, win, 0.05, 500.0, directions=4, chunk=100)
+    q1, dq = (np.array(x) for x in sens(p0, np.eye(4)))
+    assert np.array_equal(q0, q1)
+    scale = np.abs(J).max(axis=1)
+    rows = scale > 0
+    assert np.max(np.abs(dq - J)[rows] / scale[rows, None]) <= 1e-14
     i_rop = QUANTITIES.index("rop")
     for j, h in ((0, 10.0), (2, 1e-3)):
         dp = np.zeros(4)

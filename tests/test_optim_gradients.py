@@ -77,8 +77,8 @@ from drillopt.optim.quantities import (
     QUANTITIES,
     SMOOTH,
     Window,
-    jacobian_function,
     quantity_function,
+    sensitivity_function,
 )
 from drillopt.optim.risk import RISK_MEASURES
 from drillopt.optim.rules import common_uniforms, gauss_scenarios, sample_scenarios
@@ -247,23 +247,25 @@ def short_options() -> DynamicsOptions:
 
 @pytest.fixture(scope="module")
 def scenario(case, model):
-    """The quantity Function of the short run, compiled, and its compiled AD Jacobian.
+    """The quantity Function of the short run, compiled, and its derivative dq/dp: the forward
+    sensitivities along the four unit vectors, compiled (the optimiser's derivative; they equal
+    the reverse-mode Jacobian to round-off, tests/test_sensitivity.py).
 
-    The generated code is the one :meth:`ScenarioEvaluator.from_study` generates for the short
-    study (same options, window and temperatures), so the evaluators below load it from the
-    module's cache instead of compiling it again.
+    The quantity Function's generated code is the one :meth:`ScenarioEvaluator.from_study`
+    generates for the short study (same options, window and temperatures).
     """
     opts = short_options()
     rs = reduced_system(case, model.reduced, opts)
     sym = build_functions(rs)
     window = Window(T_A, T_END, opts.dt)
     fun = quantity_function(rs, sym, window, TAU_W, TAU_F)
+    sens = compiled(sensitivity_function(rs, sym, window, TAU_W, TAU_F, directions=4)).function
     return SimpleNamespace(
         rs=rs,
         sym=sym,
         window=window,
         fun=compiled(fun).function,
-        jac=compiled(jacobian_function(fun)).function,
+        jac=lambda p: sens(p, np.eye(4)),
     )
 
 
