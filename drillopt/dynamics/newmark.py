@@ -129,9 +129,10 @@ def _matrices(rs: ReducedSystem, p):
     return M, C, K
 
 
-def _generalized_forces(rs: ReducedSystem, q, v, t, p):
+def _generalized_forces(rs: ReducedSystem, q, v, t, p, unbalance: bool = True):
     """The right-hand side f(q, v, t) of the reduced equations (module docstring), without
-    the constraint force; works on SX and MX."""
+    the constraint force (and without the rotating unbalance if ``unbalance`` is False); works
+    on SX and MX."""
     opts = rs.options
     rows = rs.rows
     f_c, omega, dw = p[0], p[2], p[3]
@@ -142,7 +143,8 @@ def _generalized_forces(rs: ReducedSystem, q, v, t, p):
         f_bit, t_bit = bit_rock(rop, w_bit, *rs.bit_rock)
         f += _sparse_dm(rows["bit_axial"]) * (f_bit + f_c) + _sparse_dm(rows["bit_torsion"]) * t_bit
     f += _contact_force(rs, q, v)
-    f += unbalance_force(rs, t, omega)
+    if unbalance:
+        f += unbalance_force(rs, t, omega)
     return f
 
 
@@ -210,7 +212,10 @@ def _initial_state(rs: ReducedSystem, p, M, C, K, nl: NonlinearFunctions | None 
     if opts.start == "steady":
         # K q - b lambda = f(0, v0) - C v0, b^T q = 0, with the free axial rigid mode left out
         keep = [i for i in range(n) if i != rs.rigid_axial]
-        rhs = _generalized_forces(rs, ca.MX.zeros(n), v0, 0.0, p) - ca.mtimes(C, v0)
+        # the rotating unbalance is not a static load: left out of the steady state (taken at
+        # t = 0, it deflected the string by its full static response, far beyond the wall)
+        rhs = _generalized_forces(rs, ca.MX.zeros(n), v0, 0.0, p, unbalance=False)
+        rhs = rhs - ca.mtimes(C, v0)
         A = ca.vertcat(
             ca.horzcat(K[keep, keep], -b[keep]), ca.horzcat(b[keep].T, ca.MX.zeros(1, 1))
         )
