@@ -16,7 +16,7 @@ What it holds:
 - ``drillopt optimize`` and ``drillopt compare --json`` on a reduced copy of the shipped study
   (3 s runs, 2 Gauss nodes, 2 x 2 x 2 grid) for every key they print;
 - with ``--full``: ``drillopt compare`` on the shipped study ``studies/robust_vs_nominal.toml``
-  (the robust-versus-nominal table; about 10 minutes on one core).
+  (the robust-versus-nominal table; about 5 minutes on two cores).
 
 Timings, file paths and the backend are left out; everything else, floats included, must be
 identical. ``tests/test_acceptance.py`` compares a fresh capture with the stored
