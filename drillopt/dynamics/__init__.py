@@ -1,5 +1,5 @@
 """Nonlinear reduced dynamics (docs/model.md sections 6-7): forces, the symbolic Newmark step,
-the compiled rollout, the simulator and its results.
+the lockstep batch kernel and the rollout engine that drives it, the simulator and its results.
 
 :func:`simulate` runs a case at a setpoint and returns a :class:`Result` (xarray, NetCDF);
 :func:`simulator` builds the reusable :class:`Simulator` (its setpoints are Function inputs).
@@ -17,14 +17,26 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "compiled",
             "find_compiler",
         ],
+        "engine": [
+            "Engine",
+            "EngineRun",
+            "check_window",
+        ],
         "forces": [
             "bit_rock",
             "contact",
             "steady_rop",
         ],
+        "kernel": [
+            "BatchKernel",
+            "batch_kernel",
+            "window_metrics",
+        ],
         "newmark": [
+            "ContactFreeBound",
             "SymbolicSystem",
             "build_functions",
+            "contact_free_bound",
         ],
         "plots": [
             "plot_time_series",

@@ -57,12 +57,20 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "study_critical_bit_force",
             "study_model",
         ],
+        "parallel": [
+            "ScenarioPool",
+            "ScenarioSpec",
+        ],
         "quantities": [
             "QUANTITIES",
             "SMOOTH",
             "Window",
             "jacobian_function",
             "quantity_function",
+            "sensitivity_function",
+        ],
+        "sensitivity": [
+            "tangent_step",
         ],
         "risk": [
             "CHANCE",
