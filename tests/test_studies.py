@@ -211,9 +211,17 @@ def test_full_nonlinear_compare_and_verdict():
     )
 
 
+@pytest.mark.slow
 def test_full_nonlinear_study_small(tmp_path, capsys):
     """The with/without comparison runs end to end on a short run; its run without the forces
-    is the one simulated here, and its statements sort the quantities as its numbers do."""
+    is the one simulated here, and its statements sort the quantities as its numbers do.
+
+    In the slow tier (about 1 minute: it compiles the nonlinear rollouts at two time steps from
+    an empty cache): the physics it meets is checked in the quick tier, the straight string
+    staying straight with the forces on and the bit series moving a little by
+    tests/test_nonlinear_dynamics.py, an eccentric string bending to the wall by
+    tests/test_kernel.py, and the study's verdict logic by
+    test_full_nonlinear_compare_and_verdict."""
     study = _load("full_nonlinear")
     out = tmp_path / "fnl"
     assert study.main(["--t-end", "0.6", "--out-dir", str(out)]) == 0
