@@ -17,7 +17,6 @@ import numpy as np
 
 from drillopt.dynamics.compile import CompiledFunction, compiled
 from drillopt.dynamics.engine import Engine
-from drillopt.dynamics.forces import bit_rock, contact
 from drillopt.dynamics.kernel import DIVERGENCE_LIMIT, NODE_SERIES, SCALAR_SERIES
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem, build_functions
 from drillopt.dynamics.results import Result
@@ -235,64 +234,6 @@ class Simulator:
         )
 
 
-def project(X: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """X @ R.T over the last axis, each output row computed from its own input row alone.
-
-    ``X @ R.T`` through BLAS sums a row's products in an order that depends on where the row
-    sits in the matrix (blocked kernels, remainder rows), so the same state gives results one ulp
-    apart in a whole run and in a chunk of it. Here the products are accumulated column by
-    column in a fixed order, so every output entry is the same sum whatever the shape: a run, a
-    chunk of a run and a batch of runs give the same bits for the same state. Only the columns
-    of R with a non-zero are used, and columns of X that are exactly zero are skipped (their
-    products are exact zeros).
-    """
-    R = np.atleast_2d(R)
-    lead = X.shape[:-1]
-    Xf = X.reshape(-1, X.shape[-1])
-    out = np.zeros((Xf.shape[0], R.shape[0]))
-    for c in np.flatnonzero(np.any(R != 0, axis=0)):
-        xc = Xf[:, c]
-        if xc.any():
-            out += xc[:, None] * R[None, :, c]
-    return out.reshape(*lead, R.shape[0])
-
-
-def state_series(rs: ReducedSystem, Q: np.ndarray, V: np.ndarray) -> dict[str, np.ndarray]:
-    """Bit and node quantities of modal states (..., n): ROP, bit speed, bit force and torque
-    (the bit-rock law, docs/model.md section 6), lateral displacements v, w and the normal contact
-    force at every node (..., nodes). Row by row deterministic (:func:`project`)."""
-    rop = project(V, rs.rows["bit_axial"])[..., 0]
-    w_bit = project(V, rs.rows["bit_torsion"])[..., 0]
-    if rs.options.bit_rock:
-        f_bit, t_bit = bit_rock(rop, w_bit, *rs.bit_rock)
-    else:
-        f_bit, t_bit = np.zeros_like(rop), np.zeros_like(rop)
-    v_nodes = project(Q, rs.rows["v"])
-    w_nodes = project(Q, rs.rows["w"])
-    if rs.options.contact:
-        # the normal force does not depend on the spin (only the rubbing torque does)
-        *_, f_n = contact(
-            v_nodes,
-            w_nodes,
-            0.0,
-            rs.clearance,
-            rs.contact_stiffness,
-            rs.contact_friction,
-            rs.outer_radius,
-        )
-    else:
-        f_n = np.zeros_like(v_nodes)
-    return {
-        "rop": rop,
-        "bit_speed": w_bit,
-        "f_bit": f_bit,
-        "t_bit": t_bit,
-        "v_nodes": v_nodes,
-        "w_nodes": w_nodes,
-        "f_n": f_n,
-    }
-
-
 def simulator(
     case: Case,
     options: DynamicsOptions | None = None,
@@ -390,8 +331,6 @@ __all__ = [
     "CONSTANTS",
     "SimulationError",
     "Simulator",
-    "project",
     "simulate",
     "simulator",
-    "state_series",
 ]

@@ -147,7 +147,9 @@ class ScenarioEvaluator:
     """Compiled quantity Functions of a study and the evaluation of z (module docstring).
 
     Build with :meth:`from_study`. ``nominal=True`` gives the nominal problem (W_0 = w_0).
-    Counts the simulations it ran (``simulations``, ``gradient_simulations``).
+    Counts the simulations it ran (``simulations``, ``gradient_simulations``). ``fun`` and
+    ``jac`` are the compiled Functions mapped over the scenarios, None when a ``pool`` of
+    workers evaluates them.
     """
 
     study: object
@@ -213,23 +215,14 @@ class ScenarioEvaluator:
         win = Window(t_a, t_b, opts.dt)
         tau_w = study.limit(STICK_SLIP.name).smoothing or STICK_SLIP.smoothing
         tau_f = study.limit(BUCKLING.name).smoothing or BUCKLING.smoothing
-        fun = quantity_function(rs, sym, win, tau_w, tau_f)
-        # forward sensitivities along the three decisions (the chain rule through
-        # dW_k(f_c) is in the seeds: see evaluate)
-        jac = sensitivity_function(rs, sym, win, tau_w, tau_f, directions=3)
         rule = (
             (lambda fc: nominal_scenarios(fc, case.hook_load.maximum))
             if nominal
             else (scenario_rule(study))
         )
-        # the scenarios' Functions mapped over the rule's K scenarios (one call per evaluation)
-        K = rule(float(study.start_point()[0])).weights.size
-        fun_c = compiled(fun.map(K), compiler).function
-        jac_c = compiled(jac.map(K), compiler).function
-        crit = study_critical_bit_force(study, model)
-        fl1 = fluid_state(case, model.fe.mesh, 1.0)
-        pool = None
+        pool = fun_c = jac_c = None
         if scheduler is not None or (workers is not None and workers > 1):
+            # the workers build and compile the single-scenario Functions; nothing here
             spec = ScenarioSpec(case, opts, (t_a, t_b), tau_w, tau_f, compiler)
             pool = ScenarioPool(
                 spec,
@@ -237,6 +230,17 @@ class ScenarioEvaluator:
                 workers if workers is not None else 2,
                 scheduler,
             )
+        else:
+            fun = quantity_function(rs, sym, win, tau_w, tau_f)
+            # forward sensitivities along the three decisions (the chain rule through
+            # dW_k(f_c) is in the seeds: see evaluate)
+            jac = sensitivity_function(rs, sym, win, tau_w, tau_f, directions=3)
+            # mapped over the rule's K scenarios (one call per evaluation)
+            K = rule(float(study.start_point()[0])).weights.size
+            fun_c = compiled(fun.map(K), compiler).function
+            jac_c = compiled(jac.map(K), compiler).function
+        crit = study_critical_bit_force(study, model)
+        fl1 = fluid_state(case, model.fe.mesh, 1.0)
         return cls(
             study=study,
             nominal=nominal,
