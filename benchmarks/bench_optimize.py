@@ -1,7 +1,9 @@
 """The shipped robust study: each solver's wall time and simulations, and the cost of a gradient.
 
 Run: ``python benchmarks/bench_optimize.py [--study studies/robust_vs_nominal.toml]
-[--solvers ipopt scp] [--nominal] [--workers N]``
+[--solvers ipopt scp cobyqa] [--nominal] [--workers N] [--nonlinear] [--eccentricity E]``
+(with ``--solvers cobyqa`` alone, the derivative-free solver, no sensitivities are built or
+timed)
 
 Prints, in one run: the build time of the problem (model, CasADi Functions, compiling the
 quantity Function and its forward sensitivities, or loading them from the cache; with
@@ -61,7 +63,11 @@ def main() -> None:
         )
         study = dataclasses.replace(study, case=case)
     t0 = time.perf_counter()
-    ev = ScenarioEvaluator.from_study(study, nominal=args.nominal, workers=args.workers)
+    # the derivative-free solver needs no sensitivities: not built, nor timed, when it is alone
+    grads = any(s != "cobyqa" for s in args.solvers)
+    ev = ScenarioEvaluator.from_study(
+        study, nominal=args.nominal, workers=args.workers, derivatives=grads
+    )
     build = time.perf_counter() - t0
     z0 = study.start_point()
     K = ev.rule(float(z0[0])).weights.size
@@ -71,10 +77,11 @@ def main() -> None:
         t = time.perf_counter()
         ev.evaluate(z, derivatives=False)
         t_val.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        ev.evaluate(z * (1 + 1e-7), derivatives=True)
-        t_grad.append(time.perf_counter() - t)
-    tv, tg = min(t_val), min(t_grad)
+        if grads:
+            t = time.perf_counter()
+            ev.evaluate(z * (1 + 1e-7), derivatives=True)
+            t_grad.append(time.perf_counter() - t)
+    tv, tg = min(t_val), (min(t_grad) if grads else float("nan"))
     problem = "nominal" if args.nominal else "robust"
     t_a, t_b = study.window
     print(

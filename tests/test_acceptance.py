@@ -27,10 +27,18 @@ OPTIMISER = ["optimize_nominal", "optimize_robust_scp", "compare_small"]
 pytestmark = pytest.mark.skipif(EXE is None, reason="the drillopt console script is not installed")
 
 
+#: floats compared to this relative difference: bit for bit within one build of NumPy, SciPy
+#: and LAPACK, but another build's round-off in the eigen-solve reaches the stick-slip runs'
+#: metrics at up to 1.1e-10 (measured between NumPy 2.4.6 / SciPy 1.17.1 and the builds the
+#: reference was taken with), and the differences of nearly equal numbers (the steady run's
+#: severity) more; a change of behaviour is far above it
+RTOL = 1e-9
+
+
 def _check(names: list[str], full: bool = False) -> None:
     now = acceptance.capture(EXE, full=full, only=names)
     assert sorted(now) == sorted(names)
-    diffs = acceptance.differences({k: REFERENCE[k] for k in names}, now)
+    diffs = acceptance.differences({k: REFERENCE[k] for k in names}, now, rtol=RTOL)
     assert not diffs, diffs[:20]
 
 

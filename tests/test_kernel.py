@@ -94,7 +94,7 @@ def test_batch_needs_one_bit_force_and_flow(model):
     sim = _sim(model, SEED)
     eng = Engine(sim.system, sim.symbolic, sim.setup, 2, 50, ("rop",), compiler=None)
     P = np.stack([sim.parameters(), sim.parameters(bit_force=50e3)])
-    with pytest.raises(ValueError, match="one \\(f_c, U_in\\) per batch"):
+    with pytest.raises(ValueError, match="one \\(f_c, U_in, k_p, k_i\\) per batch"):
         eng.run(P)
     with pytest.raises(ValueError, match="expected 1 to 2"):
         eng.run(np.repeat(P[:1], 3, axis=0))
@@ -105,15 +105,15 @@ def test_window_metrics_equal_series_metrics(model):
     window inside the run and on the whole run: 1e-12 relative (the trapezoid sums are
     accumulated step by step in the kernel, by NumPy's dot in series_metrics)."""
     sim = _sim(model, CONTACT)
-    series = ("rop", "bit_speed", "force_on_bit", "top_drive_torque", "iterations",
-              "lateral_displacement", "contact_force")  # fmt: skip
+    series = ("rop", "bit_speed", "force_on_bit", "torque_on_bit", "top_drive_torque",
+              "top_drive_power", "iterations", "lateral_displacement", "contact_force")  # fmt: skip
     eng = Engine(sim.system, sim.symbolic, sim.setup, 1, 50, series, compiler=None)
     p = sim.parameters(hook_load_deviation=2e3)
     for window in (None, (0.05, 0.21)):
         run = eng.run(p[None], window=window)
         t = run.steps * CONTACT.dt
         s = {name: run.series[name][0] for name in series}
-        ref = series_metrics(t, s, p[2], window)
+        ref = series_metrics(t, s, p[2], window, bit_area=sim.system.bit_area)
         for name, val in run.metrics.items():
             if np.isnan(ref[name]):
                 assert np.isnan(val[0]), name

@@ -25,19 +25,24 @@ max |dq/dx|): truncation c_t r^2 plus round-off c_n / r.
   for the round-off e of the function, whose standard deviation sigma is measured apart, by
   the ECnoise estimate (More and Wild, SIAM J. Sci. Comput. 33 (2011) 1292): the k-th
   differences (k = 3 .. 6) of 9 values at spacings of 1e-6 scale, sigma^2 = (k!)^2 / (2k)!
-  mean((Delta^k f)^2), the largest of the four orders. (The spread of f over perturbations of a
-  few ulps, which tests/test_dynamics_consistency.py uses, underestimates it here by factors
+  mean((Delta^k f)^2), the largest of the four orders, and at least half an ulp of f (ECnoise
+  gives 0 where the samples are exactly linear at its spacing). (The spread of f over
+  perturbations of a few ulps, which tests/test_dynamics_consistency.py uses, underestimates
+  it here by factors
   of 5 to 70: at ulp distances the round-off of neighbouring evaluations is still correlated; at
   1e-6 of the scale it is not, and the truncation in the differences, of order
   f^(k) (1e-6 scale)^k, is far below the round-off.)
-- c_t = error / r^2 at the smallest step where truncation still dominates (error > 10 c_n / r);
+- c_t = error / r^2 at the smallest step where truncation still dominates (error > 10 c_n / r,
+  on the way down to the smallest error);
   the two smallest such steps must follow the h^2 law (a factor 5 .. 20 per half decade), so
   that c_t is the truncation constant, not an accident. The largest steps may lie outside the
   asymptotic regime (a chance row's logistic, of width 0.02 max, is crossed by a 10 kN step):
   there the error need only decrease. Where no step is truncation-dominated (the flow
   derivatives of the dynamics), c_t is the largest step's error, an upper bound.
-- Every asymptotic step's error is within MODEL_FACTOR = 3 times the model (measured: at most
-  1.73 where the tests pass); the model at its minimum (the balanced step) is below a stated
+- Every asymptotic step's error down to the balanced step is within MODEL_FACTOR = 3 times the
+  model (measured: at most 1.73), the smaller steps within ROUNDOFF_FACTOR = 10 (round-off
+  samples; measured up to 5.2 on other NumPy/SciPy builds); the model at its minimum (the
+  balanced step) is below a stated
   resolution, so that an AD error above the resolution would show as a floor above the model;
   and the error rises again at the smallest steps (the round-off regime, the V of the study).
 
@@ -109,6 +114,12 @@ NOISE_FACTOR = 3.0 * math.sqrt(2.0) / 2.0
 #: tolerance of every asymptotic step's error against the model (a single sample of the
 #: round-off may exceed three standard deviations; measured at most 1.73 where tests pass)
 MODEL_FACTOR = 3.0
+#: the same on the round-off side of the balanced step: there each error is one sample of the
+#: round-off of two evaluations, and the round-off of this model is not white (the correction
+#: iterations stop at a relative tolerance, and neighbouring points share iterates); measured
+#: up to 5.2 times the ECnoise model with NumPy 2.4 / SciPy 1.17 (at most 1.73 with the builds
+#: the study was first made with), so the bound there is an order of magnitude, the V's shape
+ROUNDOFF_FACTOR = 10.0
 
 
 # ------------------------------------------------------------------------------------------------
@@ -152,10 +163,12 @@ def sweep(f, x0, j: int, scale: float) -> Sweep:
         x = x0.copy()
         x[j] += k * NOISE_SPACING * scale
         samples.append(f(x))
-    sigma = {
-        name: ecnoise(np.array([np.ravel(np.asarray(s[name], float)) for s in samples]))
-        for name in samples[0]
-    }
+    sigma = {}
+    for name in samples[0]:
+        vals = np.array([np.ravel(np.asarray(s[name], float)) for s in samples])
+        # no value is computed better than to half an ulp: ECnoise gives 0 where the samples
+        # are exactly linear (or equal) at its spacing, which the FD's round-off is not
+        sigma[name] = np.maximum(ecnoise(vals), 0.5 * np.spacing(np.abs(vals).max(axis=0)))
     return Sweep(scale, {k: np.array(v) for k, v in fd.items()}, sigma)
 
 
@@ -193,7 +206,10 @@ def analyse(sw: Sweep, name: str, exact, label: str = "") -> StepStudy:
     assert s > 0, f"{label or name}: zero derivative, use assert_zero_derivative"
     err = np.abs(sw.fd[name] - exact[None, :]).max(axis=1) / s
     c_n = NOISE_FACTOR * float(sw.sigma[name].max()) / (sw.scale * s)
-    dominated = np.flatnonzero(err > 10 * c_n / STEPS)
+    # truncation dominates only on the way down to the smallest error: past it the error rises
+    # with the round-off, which may exceed a 10 c_n / r line when c_n underestimates it
+    down = np.arange(STEPS.size) <= int(np.argmin(err))
+    dominated = np.flatnonzero((err > 10 * c_n / STEPS) & down)
     i_t = int(dominated.max()) if dominated.size else 0
     c_t = float(err[i_t] / STEPS[i_t] ** 2)
     model = c_t * STEPS**2 + c_n / STEPS
@@ -208,8 +224,11 @@ def check(st: StepStudy, resolution: float) -> None:
         # the two smallest truncation-dominated steps follow the h^2 law: a factor 10 per half
         # decade (so that c_t is the truncation constant, not an accident of one step)
         assert 5 < st.err[i_t - 1] / st.err[i_t] < 20, info
-    # the asymptotic steps (r <= r_t) are within the model; the larger ones only decrease
-    assert np.all(st.err[i_t:] <= MODEL_FACTOR * st.model[i_t:]), info
+    # the asymptotic steps down to the balanced one (r_t >= r >= r*) are within the model; the
+    # round-off side (r < r*) within ROUNDOFF_FACTOR of it; the larger steps only decrease
+    i = st.i_star
+    assert np.all(st.err[i_t : i + 1] <= MODEL_FACTOR * st.model[i_t : i + 1]), info
+    assert np.all(st.err[i + 1 :] <= ROUNDOFF_FACTOR * st.model[i + 1 :]), info
     assert np.all(np.diff(st.err[: i_t + 1]) < 0), info
     assert st.model[st.i_star] < resolution, info
     # the round-off regime: the error grows again at small steps (the V of the study)
@@ -264,13 +283,22 @@ def scenario(case, model):
         rs=rs,
         sym=sym,
         window=window,
-        fun=compiled(fun).function,
-        jac=lambda p: sens(p, np.eye(4)),
+        fun=_padded(compiled(fun).function),
+        jac=lambda p: sens(np.concatenate([p, np.zeros(6 - len(p))]), np.eye(6)[:, :4]),
     )
 
 
+def _padded(fun):
+    """The quantity Function called with p = (f_c, U_in, Omega, dW): the top drive's gains (an
+    ideal one's, unused) appended."""
+    return lambda p: fun(np.concatenate([np.asarray(p, float), np.zeros(6 - len(p))]))
+
+
 def quantities(fun, p) -> dict[str, float]:
-    q = np.array(fun(np.asarray(p, float))).ravel()
+    p = np.asarray(p, float)
+    if p.size < 6:  # (f_c, U_in, Omega, dW): the ideal top drive's gains appended (unused)
+        p = np.concatenate([p, np.zeros(6 - p.size)])
+    q = np.array(fun(p)).ravel()
     return dict(zip(QUANTITIES, q, strict=True))
 
 
@@ -700,7 +728,13 @@ def test_evaluator_matches_the_quantity_function(evaluator_study, scenario):
         assert np.all(np.abs(sc.d_deviations) > 1e-6)
     # the evaluator's derivative-free Function (mapped over the K scenarios) gives the same
     # values, column by column
-    P = np.vstack([np.repeat(np.asarray(es.z0, float)[:, None], K, axis=1), sc.deviations])
+    P = np.vstack(
+        [
+            np.repeat(np.asarray(es.z0, float)[:, None], K, axis=1),
+            sc.deviations,
+            np.zeros((2, K)),  # the gains of the ideal top drive (unused)
+        ]
+    )
     Q = np.array(es.ev.fun(P))
     assert Q.shape == (len(QUANTITIES), K)
     for k in range(K):

@@ -339,20 +339,20 @@ Z_START = LOWER + 0.5 * SPAN  # infeasible for the expectation, CVaR and chance 
 
 
 @functools.cache
-def _problem(name: str) -> Problem:
+def surrogate_problem(name: str) -> Problem:
     return PROBLEMS[name]()
 
 
 @functools.cache
-def _solve(name: str, solver: str, hessian: str = "bfgs") -> tuple[SolveResult, object]:
-    prob = _problem(name)
+def solve_surrogate(name: str, solver: str, hessian: str = "bfgs") -> tuple[SolveResult, object]:
+    prob = surrogate_problem(name)
     ev = prob.make()
     kw = {"hessian": hessian} if solver == "scp" else {}
     return SOLVERS[solver](ev, prob.formulation(), LOWER, UPPER, Z_START, **kw), ev
 
 
-def _errors(name: str, res: SolveResult) -> tuple[float, float]:
-    prob = _problem(name)
+def solution_errors(name: str, res: SolveResult) -> tuple[float, float]:
+    prob = surrogate_problem(name)
     s = (res.z - LOWER) / SPAN
     seen = ~np.isnan(prob.s_opt)
     return (
@@ -365,10 +365,10 @@ def _errors(name: str, res: SolveResult) -> tuple[float, float]:
 @pytest.mark.parametrize("solver", sorted(SOLVERS))
 @pytest.mark.parametrize("name", list(PROBLEMS))
 def test_solver_finds_closed_form_optimum(name: str, solver: str) -> None:
-    res, _ = _solve(name, solver)
+    res, _ = solve_surrogate(name, solver)
     assert res.success, res.status
     assert res.solver == solver
-    ds, df = _errors(name, res)
+    ds, df = solution_errors(name, res)
     assert ds <= S_TOL[solver], f"{name} {solver}: |s - s*| = {ds:.2e}"
     assert df <= F_TOL, f"{name} {solver}: relative objective error {df:.2e}"
     # the exact report agrees: every limit holds (exact quantities = smooth ones here, except
@@ -381,8 +381,8 @@ def test_solver_finds_closed_form_optimum(name: str, solver: str) -> None:
 # -- (c): the solvers agree -------------------------------------------------------------------
 @pytest.mark.parametrize("name", list(PROBLEMS))
 def test_solvers_agree(name: str) -> None:
-    a, _ = _solve(name, "scp")
-    b, _ = _solve(name, "ipopt")
+    a, _ = solve_surrogate(name, "scp")
+    b, _ = solve_surrogate(name, "ipopt")
     assert a.success and b.success, (a.status, b.status)
     assert abs(a.objective - b.objective) <= AGREE_TOL * abs(b.objective)
 
@@ -408,21 +408,21 @@ def test_infeasible_limit_is_a_failure(solver: str) -> None:
 # -- SCP specifics ----------------------------------------------------------------------------
 def test_scp_lp_subproblem_at_a_vertex() -> None:
     # without curvature (an LP) the SCP converges on the tolerances at a vertex optimum ...
-    res, _ = _solve("cvar_vertex", "scp", "none")
+    res, _ = solve_surrogate("cvar_vertex", "scp", "none")
     assert res.success, res.status
-    ds, df = _errors("cvar_vertex", res)
+    ds, df = solution_errors("cvar_vertex", res)
     assert ds <= S_TOL["scp"] and df <= F_TOL
 
 
 def test_scp_lp_subproblem_off_a_vertex_is_not_reported_as_optimum() -> None:
     # ... but off a vertex its trust region collapses, which is not reported as a success
-    res, _ = _solve("expectation", "scp", "none")
+    res, _ = solve_surrogate("expectation", "scp", "none")
     assert not res.success
     assert res.status == "trust_region_collapsed"
 
 
 def test_scp_history_and_counters() -> None:
-    res, ev = _solve("cvar", "scp")
+    res, ev = solve_surrogate("cvar", "scp")
     h = res.history
     assert len(h) == res.iterations
     keys = {"s", "z", "merit", "objective", "max_violation", "trust_region", "accepted", "mu"}
@@ -440,7 +440,7 @@ def test_scp_history_and_counters() -> None:
 
 
 def test_scp_max_iter_is_a_failure() -> None:
-    prob = _problem("expectation")
+    prob = surrogate_problem("expectation")
     res = solve_scp(prob.make(), prob.formulation(), LOWER, UPPER, Z_START, max_iter=2)
     assert not res.success
     assert res.status == "max_iter"
@@ -448,7 +448,7 @@ def test_scp_max_iter_is_a_failure() -> None:
 
 
 def test_scp_refuses_bad_settings() -> None:
-    prob = _problem("interior")
+    prob = surrogate_problem("interior")
     with pytest.raises(ValueError, match="trust_region"):
         solve_scp(prob.make(), prob.formulation(), LOWER, UPPER, Z_START, trust_region=0.0)
     with pytest.raises(ValueError, match="hessian"):
@@ -467,14 +467,14 @@ class _FirstTrialFails(QuadraticSurrogate):
 
 
 def test_scp_rejects_a_failed_trial_point() -> None:
-    prob = _problem("interior")
+    prob = surrogate_problem("interior")
     ev = _FirstTrialFails((0.4, 0.6, 0.3))
     res = solve_scp(ev, prob.formulation(), LOWER, UPPER, Z_START)
     assert res.success, res.status
     first, second = res.history[:2]
     assert not first["accepted"] and first["rho"] == -np.inf
     assert second["trust_region"] == pytest.approx(0.25 * first["trust_region"])
-    ds, df = _errors("interior", res)
+    ds, df = solution_errors("interior", res)
     assert ds <= S_TOL["scp"] and df <= F_TOL
 
 
@@ -482,7 +482,7 @@ def test_scp_without_a_subproblem_solver_fails(monkeypatch: pytest.MonkeyPatch) 
     import drillopt.optim.scp as scp
 
     monkeypatch.setattr(scp, "SOLVER_ORDER", ("NO_SUCH_SOLVER",))
-    prob = _problem("cvar")
+    prob = surrogate_problem("cvar")
     res = scp.solve_scp(prob.make(), prob.formulation(), LOWER, UPPER, Z_START)
     assert not res.success
     assert res.status.startswith("subproblem_failed: ")

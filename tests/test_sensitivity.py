@@ -4,12 +4,11 @@ Jacobian through the whole rollout and against finite differences."""
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 import pytest
 
 from drillopt.dynamics.simulation import simulator
-from drillopt.dynamics.system import DynamicsOptions
+from drillopt.dynamics.system import N_PARAMETERS, DynamicsOptions
 from drillopt.io.casefile import load_case
 from drillopt.optim.quantities import (
     QUANTITIES,
@@ -22,6 +21,8 @@ from drillopt.optim.quantities import (
 from drillopt.reduced.model import build_model
 
 TAU_W, TAU_F = 0.05, 500.0
+#: seeds along (f_c, U_in, Omega, dW), the first four parameters
+SEEDS4 = np.eye(N_PARAMETERS)[:, :4]
 CASES = {
     # a steady start at the seed point, the window over the second half of 1 s
     "steady": DynamicsOptions(t_end=1.0, start="steady"),
@@ -55,7 +56,8 @@ def test_forward_sensitivities_equal_reverse_jacobian(systems, name):
     sen = sensitivity_function(sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=4, chunk=100)
     p = sim.parameters(hook_load_deviation=1e3 if name == "steady" else 0.0)
     q_rev, J = (np.array(x) for x in jacobian_function(fun)(p))
-    q_fwd, dq = (np.array(x) for x in sen(p, ca.DM.eye(4)))
+    q_fwd, dq = (np.array(x) for x in sen(p, SEEDS4))
+    J = J[:, :4]  # the gains of the ideal top drive: unused
     assert np.array_equal(q_rev, q_fwd)  # the same values, bit for bit
     assert q_fwd[QUANTITIES.index("converged")] == 1.0
     scale = np.abs(J).max(axis=1)
@@ -71,12 +73,12 @@ def test_directions_combine_linearly(systems):
     sim, win, _ = systems["steady"]
     sen = sensitivity_function(sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=3, chunk=100)
     p = sim.parameters()
-    seeds = np.array([[1.0, 0, 0], [0, 1, 0], [0, 0, 1], [-0.7, 0, 0]])
+    seeds = np.array([[1.0, 0, 0], [0, 1, 0], [0, 0, 1], [-0.7, 0, 0], [0, 0, 0], [0, 0, 0]])
     _, dq = sen(p, seeds)
     sen4 = sensitivity_function(
         sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=4, chunk=100
     )
-    _, full = sen4(p, ca.DM.eye(4))
+    _, full = sen4(p, SEEDS4)
     dq, full = np.array(dq), np.array(full)
     expected = full[:, :3].copy()
     expected[:, 0] += -0.7 * full[:, 3]
@@ -89,11 +91,11 @@ def test_forward_sensitivities_match_finite_differences(systems):
     sim, win, fun = systems["steady"]
     sen = sensitivity_function(sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=4, chunk=100)
     p = sim.parameters(hook_load_deviation=1e3)
-    _, dq = sen(p, ca.DM.eye(4))
+    _, dq = sen(p, SEEDS4)
     dq = np.array(dq)
     steps = np.array([1e-4 * p[0], 1e-4 * p[1], 1e-5 * p[2], 10.0])
     for j, hj in enumerate(steps):
-        e = np.zeros(4)
+        e = np.zeros(N_PARAMETERS)
         e[j] = hj
         fd = (np.array(fun(p + e)) - np.array(fun(p - e))).ravel() / (2 * hj)
         for s in SMOOTH:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
 import tempfile
 from collections.abc import Callable
@@ -171,20 +173,44 @@ def say_to_stderr(quiet: bool) -> Callable[[str], None]:
     return say
 
 
+def print_output(text: str) -> None:
+    """Print ``text`` on stdout, the verb's output, and flush it.
+
+    A reader that went away (``drillopt simulate --json | head -c 10``) ends the verb quietly:
+    stdout is pointed at the null device (so that the interpreter's last flush does not fail
+    again) and :class:`BrokenPipeError` propagates, which :func:`drillopt.cli.app.main` turns
+    into exit status 141 (128 + SIGPIPE, what a shell reports for a writer cut off by its
+    pipe), with nothing on stderr. The flush here makes it happen inside the verb: an output
+    smaller than the buffer would otherwise fail only at the interpreter's exit, with a
+    message and status 120.
+    """
+    try:
+        print(text)
+        sys.stdout.flush()
+    except BrokenPipeError:
+        with contextlib.suppress(OSError, ValueError):
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)
+        raise
+
+
 def emit(data: dict, args: argparse.Namespace, text: Callable[[], str]) -> None:
     """Write ``data`` to --out (atomically: :func:`drillopt.io.atomic.write_result`), print it
-    with --json, else print ``text()``."""
+    with --json, else print ``text()`` (:func:`print_output`: a closed stdout, as in
+    ``drillopt ... --json | head -c 10``, ends quietly with exit status 141)."""
     if args.out:
         from drillopt.io.atomic import write_result
 
         write_result(
             args.out, lambda p: p.write_text(json.dumps(data, indent=2)), "the JSON result"
         )
-    print(json.dumps(data, indent=2) if args.json else text())
+    print_output(json.dumps(data, indent=2) if args.json else text())
 
 
 def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    """--nonlinear/--no-nonlinear and --kinematics (default None: the case's [model] table)."""
+    """--nonlinear/--no-nonlinear, --kinematics and --top-drive (default None: the case's
+    [model] and [top_drive] tables)."""
     from drillopt.io.case import KINEMATICS
 
     parser.add_argument(
@@ -200,6 +226,16 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="kinematics of the nonlinear forces (default the case's model.kinematics; see "
         "drillopt.fe.nonlinear)",
+    )
+    from drillopt.dynamics.system import TOP_DRIVE_CHOICES
+
+    parser.add_argument(
+        "--top-drive",
+        choices=TOP_DRIVE_CHOICES,
+        default=None,
+        help="the top drive: ideal (the rotation imposed, as in the seed), or a controlled one "
+        "with the soft (impedance-matched) or stiff PI tuning (default: the case's "
+        "[top_drive]; docs/model.md section 11)",
     )
 
 

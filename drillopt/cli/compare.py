@@ -41,7 +41,7 @@ def add_parser(sub) -> None:
         "on the verification grid (docs/optimization.md 'Verification of an optimum').",
     )
     c.add_argument("study", help="study TOML file")
-    c.add_argument("--solver", choices=("ipopt", "scp"), default="ipopt")
+    c.add_argument("--solver", choices=("ipopt", "scp", "cobyqa"), default="ipopt")
     c.add_argument(
         "--workers",
         type=int,

@@ -63,7 +63,7 @@ def add_parser(sub) -> None:
     g = o.add_mutually_exclusive_group()
     g.add_argument("--nominal", action="store_true", help="W_0 = w_0 exactly (one scenario)")
     g.add_argument("--robust", action="store_true", help="the Beta hook load (default)")
-    o.add_argument("--solver", choices=("ipopt", "scp"), default="ipopt")
+    o.add_argument("--solver", choices=("ipopt", "scp", "cobyqa"), default="ipopt")
     o.add_argument("--json", action="store_true", help="print one JSON object")
     o.add_argument("--out", metavar="FILE", help="write the result as JSON")
     o.add_argument("--verbose", action="store_true", help="solver output")

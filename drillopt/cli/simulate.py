@@ -75,6 +75,9 @@ def simulate_report(res: Result, case: Case, args: argparse.Namespace) -> dict:
         # the resolved options of the run: the flag, else the case's [model] table
         "nonlinear_forces": bool(opts["nonlinear"]),
         "kinematics": opts["kinematics"],
+        "top_drive": a["top_drive"],
+        "rated_torque_n_m": a["rated_torque_n_m"],
+        "rated_power_w": a["rated_power_w"],
         "unconverged_steps": int(np.count_nonzero(res["converged"] == 0)),
         "backend": a["backend"],
         "build_time_s": a.get("build_time_s"),
@@ -84,6 +87,23 @@ def simulate_report(res: Result, case: Case, args: argparse.Namespace) -> dict:
         "plot": args.plot,
     }
     return {k: finite_or_none(v) for k, v in out.items()}
+
+
+def _top_drive_text(td: dict) -> str:
+    if td["model"] == "ideal":
+        return "ideal (the rotation imposed)"
+    return (
+        f"controlled, {td['tuning']} tuning: k_p {td['k_p_n_m_s_per_rad']:.4g} N m s/rad, "
+        f"k_i {td['k_i_n_m_per_rad']:.4g} N m/rad, J {td['inertia_kg_m2']:g} kg m^2"
+    )
+
+
+def _mpa(v: float | None) -> str:
+    from drillopt.io.units import to_unit
+
+    if v is None:
+        return "     n/a (no positive mean ROP)"
+    return f"{v / 1e6:8.1f} MPa ({to_unit(v, 'Pa', 'psi'):.0f} psi)"
 
 
 def simulate_text(r: dict) -> str:
@@ -119,7 +139,13 @@ def simulate_text(r: dict) -> str:
         f"{r['max_bit_speed_rad_per_s'] * rpm:.1f} rpm",
         f"mean weight-on-bit         {kn(r['mean_wob_n'])}",
         f"max weight-on-bit          {kn(r['max_wob_n'])}",
-        f"max top-drive torque       {r['max_top_drive_torque_n_m'] / 1e3:8.2f} kN m",
+        f"top drive                  {_top_drive_text(r['top_drive'])}",
+        f"max top-drive torque       {r['max_top_drive_torque_n_m'] / 1e3:8.2f} kN m "
+        f"(rated {r['rated_torque_n_m'] / 1e3:.1f} kN m)",
+        f"max top-drive power        {r['max_top_drive_power_w'] / 1e3:8.1f} kW "
+        f"({to_unit(r['max_top_drive_power_w'], 'W', 'hp'):.0f} hp; rated "
+        f"{r['rated_power_w'] / 1e3:.0f} kW)",
+        f"mean MSE (Teale)           {_mpa(r['mean_mse_pa'])}",
         f"max lateral displacement   {r['max_lateral_displacement_m'] * 1e3:8.3f} mm",
         f"max contact force          {r['max_contact_force_n'] / 1e3:8.3f} kN",
         f"negative ROP               {neg}",
@@ -160,6 +186,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         start=args.start,
         nonlinear=args.nonlinear,
         kinematics=args.kinematics,
+        top_drive=args.top_drive,
     )
 
     from drillopt.dynamics.simulation import SimulationError, simulate
@@ -211,10 +238,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
         write_result(args.plot, lambda path: res.plot(path, title=title), "the plot")
     report = simulate_report(res, case, args)
+    from drillopt.cli.common import print_output  # a closed stdout: exit 141, quietly
+
     if args.json:
-        print(json.dumps(report, indent=2, allow_nan=False))
+        print_output(json.dumps(report, indent=2, allow_nan=False))
     else:
-        print(simulate_text(report))
+        print_output(simulate_text(report))
     return 0
 
 

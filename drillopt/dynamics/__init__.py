@@ -1,5 +1,6 @@
 """Nonlinear reduced dynamics (docs/model.md sections 6-7): forces, the symbolic Newmark step,
-the lockstep batch kernel and the rollout engine that drives it, the simulator and its results.
+the lockstep batch kernel and the rollout engine that drives it, the top drive (ideal or
+controlled, docs/model.md section 11), the simulator and its results.
 
 :func:`simulate` runs a case at a setpoint and returns a :class:`Result` (xarray, NetCDF);
 :func:`simulator` builds the reusable :class:`Simulator` (its setpoints are Function inputs).
@@ -29,6 +30,8 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
         ],
         "kernel": [
             "BatchKernel",
+            "METRIC_NAMES",
+            "MSE_ROP_FLOOR",
             "batch_kernel",
             "window_metrics",
         ],
@@ -54,14 +57,24 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "Simulator",
             "simulate",
             "simulator",
+            "top_drive_attrs",
         ],
         "system": [
             "METHODS",
+            "N_PARAMETERS",
             "PARAMETERS",
             "STARTS",
+            "TOP_DRIVE_CHOICES",
             "DynamicsOptions",
             "ReducedSystem",
             "reduced_system",
+        ],
+        "topdrive": [
+            "SATURATION_KNEE",
+            "TopDriveData",
+            "held_top_frequency",
+            "saturate",
+            "top_drive_data",
         ],
     },
 )

@@ -136,10 +136,11 @@ class Engine:
 
     def _setup(self, P: np.ndarray):
         """Per-column x0 and f_const, and the shared constants (checked shared)."""
-        if not (np.all(P[:, 0] == P[0, 0]) and np.all(P[:, 1] == P[0, 1])):
+        if not all(np.all(P[:, i] == P[0, i]) for i in (0, 1, 4, 5)):
             raise ValueError(
-                "p: got columns with different bit forces or flows, expected one (f_c, U_in) "
-                "per batch (the matrices are shared; Omega and the hook-load deviation may differ)"
+                "p: got columns with different bit forces, flows or top-drive gains, expected "
+                "one (f_c, U_in, k_p, k_i) per batch (the matrices are shared; Omega and the "
+                "hook-load deviation may differ)"
             )
         i_fc = CONSTANTS.index("f_const")
         outs = [self.setup.function(p) for p in P]
@@ -161,12 +162,14 @@ class Engine:
         progress: Callable[[float, float], None] | None = None,
         divergence_limit: float = DIVERGENCE_LIMIT,
     ) -> EngineRun:
-        """Run the columns ``P`` ((b, 4) parameter rows, b <= batch) for ``n_steps`` steps.
+        """Run the columns ``P`` (b parameter rows, b <= batch) for ``n_steps`` steps.
 
         Parameters
         ----------
         P : numpy.ndarray
-            (b, 4) rows p = (f_c, U_in, Omega, W_0 - w_0), all with the same f_c and U_in.
+            (b, 4) rows p = (f_c, U_in, Omega, W_0 - w_0), all with the same f_c and U_in, or
+            (b, 6) rows with the top drive's gains (k_p, k_i) too, the same in every row (the
+            default gains for (b, 4) rows).
         n_steps : int, optional
             Steps (default: the options' t_end / dt).
         window : (float, float), optional
@@ -185,7 +188,7 @@ class Engine:
         rs, B, m_chunk = self.system, self.batch, self.chunk
         h = rs.options.dt
         n_steps = rs.options.n_steps if n_steps is None else int(n_steps)
-        P = np.atleast_2d(np.asarray(P, float))
+        P = rs.parameter_rows(P)
         b = P.shape[0]
         if not 1 <= b <= B:
             raise ValueError(f"P: got {b} rows, expected 1 to {B} (the batch size)")
@@ -258,7 +261,7 @@ class Engine:
         acc_b = acc[:b].T  # (A, b)
         kind = acc_b[ACCUMULATORS.index("failure_kind")].astype(np.int8)
         fail = acc_b[ACCUMULATORS.index("failure_step")].astype(np.int64)
-        metrics = window_metrics(acc_b, P[:, 2], h)
+        metrics = window_metrics(acc_b, P[:, 2], h, rs.bit_area)
         return EngineRun(
             steps=saved,
             series=store,

@@ -43,7 +43,8 @@ from drillopt.dynamics.newmark import (
     iteration_switch,
     unbalance_force,
 )
-from drillopt.dynamics.system import ReducedSystem
+from drillopt.dynamics.system import N_PARAMETERS, ReducedSystem
+from drillopt.dynamics.topdrive import controller_terms, controller_torque
 
 #: A column whose sum of |modal displacements and velocities| exceeds this (mass-normalised
 #: modal units), or is not finite, has diverged.
@@ -55,6 +56,9 @@ SCALAR_SERIES = {
     "force_on_bit": "N",
     "torque_on_bit": "N m",
     "top_drive_torque": "N m",
+    "top_drive_speed": "rad/s",
+    "top_drive_power": "W",
+    "mse": "Pa",
     "iterations": "1",
     "converged": "1",
     "max_lateral_displacement": "m",
@@ -73,6 +77,9 @@ ACCUMULATORS = (
     "min_bit_speed",
     "max_wob",
     "max_top_drive_torque",
+    "max_top_drive_power",
+    "sum_thrust_power",
+    "sum_rotary_power",
     "max_iterations",
     "sum_iterations",
     "count_iterations",
@@ -82,6 +89,9 @@ ACCUMULATORS = (
     "failure_step",
     "failure_kind",
 )
+#: the ROP below which the MSE series takes this floor instead (m/s, 0.036 m/h): Teale's
+#: rotary term 2 pi N T / (A ROP) is infinite at ROP = 0 (docs/model.md section 11)
+MSE_ROP_FLOOR = 1e-5
 #: failure kinds in the "failure_kind" accumulator
 FAILURE = {0: "ok", 1: "diverged", 2: "not converged"}
 _A = {name: i for i, name in enumerate(ACCUMULATORS)}
@@ -106,10 +116,15 @@ def window_steps(t_start: float, t_end: float, dt: float) -> tuple[int, int]:
     return max(first, 0), last
 
 
-def window_metrics(acc: np.ndarray, omega: np.ndarray, dt: float) -> dict[str, np.ndarray]:
+def window_metrics(
+    acc: np.ndarray, omega: np.ndarray, dt: float, bit_area: float = float("nan")
+) -> dict[str, np.ndarray]:
     """The metrics of :func:`drillopt.dynamics.results.series_metrics` from accumulators (A, b).
 
     The time means are trapezoid means over the window's steps; a column that failed gets NaN.
+    ``mean_mse_pa`` is the mechanical energy delivered at the bit over the window per volume
+    drilled, (<WOB ROP> + <TOB w>) / (A_bit <ROP>) (Teale's MSE of the window; NaN if the
+    window's mean ROP is not positive).
     """
     a = {name: acc[i] for i, name in enumerate(ACCUMULATORS)}
     ok = a["failure_kind"] == 0
@@ -128,6 +143,12 @@ def window_metrics(acc: np.ndarray, omega: np.ndarray, dt: float) -> dict[str, n
                 np.isfinite(a["first_negative_rop"]), a["first_negative_rop"] * dt, np.nan
             ),
             "max_top_drive_torque_n_m": a["max_top_drive_torque"],
+            "max_top_drive_power_w": a["max_top_drive_power"],
+            "mean_mse_pa": np.where(
+                a["sum_rop"] > 0,
+                (a["sum_thrust_power"] + a["sum_rotary_power"]) / (bit_area * a["sum_rop"]),
+                np.nan,
+            ),
             "max_iterations": a["max_iterations"],
             "mean_iterations": np.where(
                 a["count_iterations"] > 0, a["sum_iterations"] / a["count_iterations"], 0.0
@@ -169,14 +190,14 @@ def observe_function(rs: ReducedSystem) -> ca.Function:
     """The per-column end of a step: failure test, series values and the window reductions.
 
     (x1, x0, lambda, iterations, converged, alive, t1, p, control, acc, max_lat, max_f_n) ->
-    (x kept, alive, acc, rop, bit speed, f_bit, t_bit, lambda, iterations, converged, max_lat,
-    max_f_n), with control = (first window step, last window step, stop on non-convergence,
-    divergence limit).
+    (x kept, alive, acc, rop, bit speed, f_bit, t_bit, lambda, top speed, top power, MSE,
+    iterations, converged, max_lat, max_f_n), with control = (first window step, last window
+    step, stop on non-convergence, divergence limit).
     """
     n, h = rs.n, rs.options.dt
     x1, x0 = ca.SX.sym("x1", 3 * n), ca.SX.sym("x0", 3 * n)
     lam, its, conv, alive, t1 = (ca.SX.sym(nm) for nm in ("lam", "its", "conv", "alive", "t1"))
-    p, ctl = ca.SX.sym("p", 4), ca.SX.sym("control", 4)
+    p, ctl = ca.SX.sym("p", N_PARAMETERS), ca.SX.sym("control", 4)
     acc = ca.SX.sym("acc", len(ACCUMULATORS))
     max_lat, max_fn = ca.SX.sym("max_lat"), ca.SX.sym("max_fn")
     j = ca.floor(t1 / h + 0.5)  # the step's index
@@ -191,6 +212,14 @@ def observe_function(rs: ReducedSystem) -> ca.Function:
         f_bit, t_bit = bit_rock(rop, w, *rs.bit_rock)
     else:
         f_bit, t_bit = ca.SX(0), ca.SX(0)
+    # the top drive: its speed b^T v (Omega for an ideal one), torque and power
+    w_top = ca.dot(ca.DM(rs.rows["top_torsion"]), x1[n : 2 * n])
+    power = lam * w_top
+    # the mechanical specific energy (Teale 1965) at the bit: WOB / A + w TOB / (A ROP), with
+    # WOB = -f_bit, TOB = -t_bit and the ROP floored (MSE_ROP_FLOOR)
+    wob, tob = -f_bit, -t_bit
+    area = rs.bit_area
+    mse = wob / area + w * tob / (area * ca.fmax(rop, MSE_ROP_FLOOR))
     inside = ca.logic_and(alive1, ca.logic_and(j >= ctl[0], j <= ctl[1]))
     end = ca.logic_and(ca.logic_or(j == ctl[0], j == ctl[1]), ctl[0] != ctl[1])
     wt = ca.if_else(inside, ca.if_else(end, 0.5, 1.0), 0.0)
@@ -211,6 +240,9 @@ def observe_function(rs: ReducedSystem) -> ca.Function:
     )
     new[_A["max_wob"]] = upd_max("max_wob", -f_bit)
     new[_A["max_top_drive_torque"]] = upd_max("max_top_drive_torque", ca.fabs(lam), stepped)
+    new[_A["max_top_drive_power"]] = upd_max("max_top_drive_power", ca.fabs(power), stepped)
+    new[_A["sum_thrust_power"]] = acc[_A["sum_thrust_power"]] + wt * wob * rop
+    new[_A["sum_rotary_power"]] = acc[_A["sum_rotary_power"]] + wt * tob * w
     new[_A["max_iterations"]] = upd_max("max_iterations", its)
     new[_A["sum_iterations"]] = acc[_A["sum_iterations"]] + ca.if_else(stepped, its, 0.0)
     new[_A["count_iterations"]] = acc[_A["count_iterations"]] + ca.if_else(stepped, 1.0, 0.0)
@@ -235,6 +267,9 @@ def observe_function(rs: ReducedSystem) -> ca.Function:
         live(f_bit),
         live(t_bit),
         live(lam),
+        live(w_top),
+        live(power),
+        live(mse),
         ca.if_else(alive1, its, 0.0),
         ca.if_else(alive1, conv, 0.0),
         live(max_lat),
@@ -296,7 +331,7 @@ class BatchKernel:
     Attributes
     ----------
     start : casadi.Function
-        (x0 (3n x B), p (4 x B), control (4), acc (A x B)) -> (alive (1 x B), acc, *series at
+        (x0 (3n x B), p (6 x B), control (4), acc (A x B)) -> (alive (1 x B), acc, *series at
         step 0): the initial state observed.
     chunk : casadi.Function
         (x (3n x B), acc, alive, t0, p, control, f_const (n x B), *shared constants) ->
@@ -385,7 +420,7 @@ def batch_kernel(
     # -- start: the initial state observed ---------------------------------------------------
     # (everything an input: constant inputs of mapped Functions inside a Switch crashed the
     # generated code of CasADi 3.8.2; the host passes lambda NaN, 0 iterations, converged, alive)
-    x0s, ps = ca.MX.sym("x0", 3 * n, B), ca.MX.sym("p", 4, B)
+    x0s, ps = ca.MX.sym("x0", 3 * n, B), ca.MX.sym("p", N_PARAMETERS, B)
     ctl, acc = ca.MX.sym("control", 4), ca.MX.sym("acc", len(ACCUMULATORS), B)
     lam0, its0 = ca.MX.sym("lam", 1, B), ca.MX.sym("its", 1, B)
     conv0, alive00, t00 = ca.MX.sym("conv", 1, B), ca.MX.sym("alive", 1, B), ca.MX.sym("t")
@@ -401,12 +436,20 @@ def batch_kernel(
     # -- one step of the batch --------------------------------------------------------------
     x, t1 = ca.MX.sym("x", 3 * n, B), ca.MX.sym("t1")
     alive = ca.MX.sym("alive", 1, B)
-    f_const = ca.MX.sym("f_const", n, B)
+    ctl_on = rs.top_drive is not None
+    f_const = ca.MX.sym("f_const", sp["f_const"].size1(), B)
     cs = {nm: ca.MX.sym(nm, sp[nm]) for nm in shared}
     q, v, a = x[:n, :], x[n : 2 * n, :], x[2 * n :, :]
     qt = q + h * v + h * h * (0.5 - BETA) * a
     vt = v + h * (1 - GAMMA) * a
-    g = f_const + unb_b(t1, ps[2, :]) - ca.mtimes(cs["C"], vt) - ca.mtimes(cs["K"], qt)
+    forces_const = f_const[:n, :] if ctl_on else f_const
+    extra = []
+    if ctl_on:
+        # the controlled top drive (newmark.controller_terms): f_const's last row is the preset
+        g_ctl, tlin = controller_terms(rs.rows["top_torsion"], qt, vt, t1, ps, f_const[n, :])
+        forces_const = forces_const + g_ctl
+        extra = [tlin]
+    g = forces_const + unb_b(t1, ps[2, :]) - ca.mtimes(cs["C"], vt) - ca.mtimes(cs["K"], qt)
     al = ca.mtimes(cs["P"], g)
     ll = ca.mtimes(cs["Pl"], g)
     ak, fk = a, ca.MX.zeros(n, B)
@@ -415,11 +458,24 @@ def batch_kernel(
     for _ in range(opts.max_iter):
         iters = iters + (1 - done)
         all_done = ca.mmin(done)
-        ak, fk, err = iterate(all_done, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], ps, done)
+        ak, fk, err = iterate(
+            all_done, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], ps, *extra, done
+        )
         done = ca.logic_or(done, err < opts.tol)
     q1 = qt + BETA * h * h * ak
     v1 = vt + GAMMA * h * ak
-    lam = ll + ca.mtimes(cs["Pl"], fk)
+    lam = (
+        controller_torque(
+            rs.rows["top_torsion"],
+            (GAMMA * h, BETA * h * h),
+            rs.top_drive.rated_torque,
+            tlin,
+            ak,
+            ps,
+        )
+        if ctl_on
+        else ll + ca.mtimes(cs["Pl"], fk)
+    )
     x1 = ca.vertcat(q1, v1, ak)
     conv = ca.logic_and(done, alive)
     xk, alive1, acc1, ser = observe_state(x1, x, lam, iters, conv, alive, t1, ps, ctl, acc)
@@ -447,10 +503,15 @@ def batch_kernel(
     return BatchKernel(start, chunk, B, int(steps), tuple(series), shared)
 
 
+#: the names of the window metrics (the keys of :func:`window_metrics`), in order
+METRIC_NAMES: tuple[str, ...] = tuple(window_metrics(initial_accumulators(1), np.ones(1), 1.0))
+
 __all__ = [
     "ACCUMULATORS",
     "DIVERGENCE_LIMIT",
     "FAILURE",
+    "METRIC_NAMES",
+    "MSE_ROP_FLOOR",
     "NODE_SERIES",
     "SCALAR_SERIES",
     "BatchKernel",

@@ -21,7 +21,12 @@ Iterations stop when the change of the modal velocities is below ``tol`` relativ
 largest entry, or at ``max_iter``; skipped iterations cost nothing (CasADi ``Switch``), and the
 step returns the iterations it used and whether it converged.
 
-Every Function takes the parameters p = (f_c, U_in, Omega, W_0 - w_0)
+With a controlled top drive (docs/model.md section 11; :mod:`drillopt.dynamics.topdrive`) there
+is no constraint: the top drive's inertia J b b^T joins M, the PI torque's linear part
+k_p b b^T and k_i b b^T joins C and K, S is inverted without a border, and the saturation's
+excess joins the Newton step as a third unknown (the top speed).
+
+Every Function takes the parameters p = (f_c, U_in, Omega, W_0 - w_0, k_p, k_i)
 (:data:`drillopt.dynamics.system.PARAMETERS`) as an input, so that later stages can map them
 over scenarios and differentiate through the rollout.
 """
@@ -40,7 +45,8 @@ from drillopt.dynamics.forces import (
     contact,
     steady_rop,
 )
-from drillopt.dynamics.system import ReducedSystem
+from drillopt.dynamics.system import N_PARAMETERS, ReducedSystem
+from drillopt.dynamics.topdrive import controller_terms, controller_torque, saturate
 from drillopt.fe.nonlinear import NonlinearFunctions, nonlinear_functions
 
 BETA = 0.25
@@ -173,6 +179,16 @@ def unbalance_force(rs: ReducedSystem, t, omega):
     return ca.mtimes(Pv.T, amp * ca.cos(omega * t)) + ca.mtimes(Pw.T, amp * ca.sin(omega * t))
 
 
+def top_rows(rs: ReducedSystem) -> np.ndarray:
+    """The rows of phi the correction's Newton step works on: the bit's axial and torsional
+    speeds and, with a controlled top drive, the top's speed (m x n)."""
+    rows = rs.rows
+    out = [rows["bit_axial"], rows["bit_torsion"]] if rs.options.bit_rock else []
+    if rs.top_drive is not None:
+        out.append(rows["top_torsion"])
+    return np.vstack(out) if out else np.zeros((0, rs.n))
+
+
 def _perturbation_direction(rs: ReducedSystem) -> np.ndarray:
     """Modal direction of the "steady" start's perturbation and of the initial twist: the first
     torsional mode with the rigid torsional mode subtracted so that the top is unchanged
@@ -188,7 +204,8 @@ def _perturbation_direction(rs: ReducedSystem) -> np.ndarray:
 
 
 def _initial_state(rs: ReducedSystem, p, M, C, K, nl: NonlinearFunctions | None = None):
-    """x0 = (q0, v0, a0) for the start of ``rs.options`` (docs/model.md section 6).
+    """(x0, lambda0): x0 = (q0, v0, a0) for the start of ``rs.options`` (docs/model.md section
+    6) and the top torque lambda0 that holds the top's speed at t = 0.
 
     With the full nonlinear forces ``nl``, a0 includes them; f_ke is affine in the
     accelerations, f = f(q0, v0, 0) + J a0, so a0 solves (M - J) a0 = ... exactly. The "steady"
@@ -246,7 +263,7 @@ def _initial_state(rs: ReducedSystem, p, M, C, K, nl: NonlinearFunctions | None 
         M0 = M0 - nl.mass_jacobian(q0)
     A0 = ca.vertcat(ca.horzcat(M0, -b), ca.horzcat(b.T, ca.DM.zeros(1, 1)))
     sol = ca.solve(A0, ca.vertcat(f0 - ca.mtimes(C, v0) - ca.mtimes(K, q0), 0), "qr")
-    return ca.vertcat(q0, v0, sol[:n])
+    return ca.vertcat(q0, v0, sol[:n]), sol[n]
 
 
 def _block_inverse(A: ca.MX) -> ca.MX:
@@ -342,12 +359,14 @@ def correction_body(
     """
     n, opts, rows = rs.n, rs.options, rs.rows
     h = opts.dt
-    newton = opts.method == "newton" and opts.bit_rock
-    B = _sparse_dm(np.vstack([rows["bit_axial"], rows["bit_torsion"]]))  # 2 x n
+    ctl = rs.top_drive is not None
+    newton = opts.method == "newton" and (opts.bit_rock or ctl)
+    B = _sparse_dm(top_rows(rs))  # m x n
     a_k, f_k = ca.SX.sym("a", n), ca.SX.sym("f", n)
     q_t, v_t, a_lin = ca.SX.sym("q_t", n), ca.SX.sym("v_t", n), ca.SX.sym("a_lin", n)
     Ps, PBs, Gs = ca.SX.sym("P", sp["P"]), ca.SX.sym("PB", sp["PB"]), ca.SX.sym("G", sp["G"])
-    ps = ca.SX.sym("p", 4)
+    ps = ca.SX.sym("p", N_PARAMETERS)
+    tl = ca.SX.sym("tlin") if ctl else None
     q_k = q_t + BETA * h * h * a_k
     v_k = v_t + GAMMA * h * a_k
     f_rest = _contact_force(rs, q_k, v_k) if with_contact else ca.SX.zeros(n)
@@ -357,21 +376,45 @@ def correction_body(
         f_nl = ca.SX.sym("f_nl", n)
         f_rest = f_rest + f_nl
     a_c = a_lin + ca.mtimes(Ps, f_rest) if (with_contact or nl is not None) else a_lin
-    if opts.bit_rock:
-        y = ca.SX.sym("y", 2)
-        f_bit, t_bit = bit_rock(y[0], y[1], *rs.bit_rock)
-        F = ca.vertcat(f_bit + ps[0], t_bit)
-        Ffun = ca.Function("F", [y, ps], [F, ca.jacobian(F, y)])
+    m = B.size1()
+    if m:
+        y = ca.SX.sym("y", m)
+        parts = []
+        if opts.bit_rock:
+            f_bit, t_bit = bit_rock(y[0], y[1], *rs.bit_rock)
+            parts += [f_bit + ps[0], t_bit]
+        if ctl:
+            # the saturation's excess D(T) = sat(T) - T of the motor torque at the top speed
+            # y_top (the linear PI torque is in C and K): b^T a = (y_top - b^T v~) / (gamma h)
+            bv = ca.SX.sym("bv")
+            kappa = ps[4] * GAMMA * h + ps[5] * BETA * h * h
+            t_y = tl - kappa * (y[m - 1] - bv) / (GAMMA * h)
+            parts.append(saturate(t_y, rs.top_drive.rated_torque) - t_y)
+            F = ca.vertcat(*parts)
+            Fsx = ca.Function("F", [y, ps, tl, bv], [F, ca.jacobian(F, y)])
+            bvt = ca.dot(_sparse_dm(rows["top_torsion"]), v_t)
+
+            def Ffun(yy, pp):
+                return Fsx(yy, pp, tl, bvt)
+        else:
+            F = ca.vertcat(*parts)
+            Ffun = ca.Function("F", [y, ps], [F, ca.jacobian(F, y)])
         y_k = ca.mtimes(B, v_k)
         if newton:
             # Newton step on y = y_lin + G F(y) with the contact forces frozen
             y_lin = ca.mtimes(B, v_t + GAMMA * h * a_c)
             F_k, dF_k = Ffun(y_k, ps)
             R = y_k - y_lin - ca.mtimes(Gs, F_k)
-            J = ca.DM.eye(2) - ca.mtimes(Gs, dF_k)
-            det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
-            dy = ca.vertcat(J[1, 1] * R[0] - J[0, 1] * R[1], J[0, 0] * R[1] - J[1, 0] * R[0])
-            F_new, _ = Ffun(y_k - dy / det, ps)
+            J = ca.DM.eye(m) - ca.mtimes(Gs, dF_k)
+            if m == 2:
+                det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
+                dy = ca.vertcat(J[1, 1] * R[0] - J[0, 1] * R[1], J[0, 0] * R[1] - J[1, 0] * R[0])
+                dy = dy / det
+            elif m == 1:
+                dy = R / J
+            else:
+                dy = ca.solve(J, R)
+            F_new, _ = Ffun(y_k - dy, ps)
         else:
             F_new, _ = Ffun(y_k, ps)
         a_new = a_c + ca.mtimes(PBs, F_new)
@@ -381,6 +424,8 @@ def correction_body(
     v_new = v_t + GAMMA * h * a_new
     err = ca.norm_inf(GAMMA * h * (a_new - a_k)) / (ca.norm_inf(v_new) + 1e-300)
     ins = [a_k, f_k, q_t, v_t, a_lin, Ps, PBs, Gs, ps]
+    if ctl:
+        ins.append(tl)
     outs = [a_new, f_new, err]
     if freeze:
         done = ca.SX.sym("done")
@@ -434,27 +479,43 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     """Build the setup, step and force Functions of a reduced system."""
     n, opts, rows = rs.n, rs.options, rs.rows
     h = opts.dt
-    B = _sparse_dm(np.vstack([rows["bit_axial"], rows["bit_torsion"]]))  # 2 x n
+    B = _sparse_dm(top_rows(rs))  # m x n: the rows of the correction's Newton step
     b = _sparse_dm(rows["top_torsion"])
+    ctl = rs.top_drive is not None
 
     # -- setup: per-run constants (MX) -----------------------------------------------------------
-    p = ca.MX.sym("p", 4)
+    p = ca.MX.sym("p", N_PARAMETERS)
     M, C, K = _matrices(rs, p)
-    S = M + GAMMA * h * C + BETA * h * h * K
-    A = ca.vertcat(ca.horzcat(S, -b), ca.horzcat(b.T, ca.DM.zeros(1, 1)))
-    Ainv = _block_inverse(A)
-    P = Ainv[:n, :n]
-    PB = ca.mtimes(P, B.T)
-    G = GAMMA * h * ca.mtimes(B, PB)
     f_const = -_sparse_dm(rows["top_axial"]) * p[3]  # hook force deviation -(W_0 - w_0), upward
     nl = nonlinear_functions(rs.nonlinear) if rs.nonlinear is not None else None
-    x0 = _initial_state(rs, p, M, C, K, nl)
-    consts = [P, Ainv[:n, n], Ainv[n, :n], Ainv[n, n], C, K, PB, G, f_const]
+    x0, lam0 = _initial_state(rs, p, M, C, K, nl)
+    if ctl:
+        # the controlled top drive (docs/model.md section 11): J on the top's rotation, the PI
+        # torque's linear part in C and K, the integrator preset to lambda0 (the torque that
+        # holds the top speed at t = 0: the start is the ideal one's); no constraint
+        bb = ca.mtimes(b, b.T)
+        M = M + rs.top_drive.inertia * bb
+        C = C + p[4] * bb
+        K = K + p[5] * bb
+        S = M + GAMMA * h * C + BETA * h * h * K
+        P = _block_inverse(S)
+        f_const = ca.vertcat(f_const + b * lam0, lam0)  # the forces, then the preset torque
+        border = [ca.MX.zeros(n, 1), ca.MX.zeros(1, n), ca.MX.zeros(1, 1)]
+    else:
+        S = M + GAMMA * h * C + BETA * h * h * K
+        A = ca.vertcat(ca.horzcat(S, -b), ca.horzcat(b.T, ca.DM.zeros(1, 1)))
+        Ainv = _block_inverse(A)
+        P = Ainv[:n, :n]
+        border = [Ainv[:n, n], Ainv[n, :n], Ainv[n, n]]
+    PB = ca.mtimes(P, B.T)
+    G = GAMMA * h * ca.mtimes(B, PB)
+    consts = [P, *border, C, K, PB, G, f_const]
     setup = ca.Function("setup", [p], [*consts, x0], ["p"], [*CONSTANTS, "x0"])
     sp = {nm: setup.sparsity_out(i) for i, nm in enumerate(CONSTANTS)}
 
     # -- generalized forces (SX), for reports and tests ---------------------------------------
-    qs, vs, ts, ps = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("t"), ca.SX.sym("p", 4)
+    qs, vs, ts = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("t")
+    ps = ca.SX.sym("p", N_PARAMETERS)
     forces = ca.Function(
         "forces",
         [qs, vs, ts, ps],
@@ -470,18 +531,24 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     iterate = iteration_switch("iterate", body, free, bound, h, lambda i: [i[0], i[1], 0])
 
     # -- the step (MX) ------------------------------------------------------------------------
-    x, tm, pm = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", 4)
+    x, tm, pm = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", N_PARAMETERS)
     cs = {nm: ca.MX.sym(nm, sp[nm]) for nm in CONSTANTS}
     q, v, a = x[:n], x[n : 2 * n], x[2 * n :]
     qt = q + h * v + h * h * (0.5 - BETA) * a
     vt = v + h * (1 - GAMMA) * a
+    forces_const = cs["f_const"][:n] if ctl else cs["f_const"]
+    extra = []
+    if ctl:
+        g_ctl, tlin = controller_terms(rows["top_torsion"], qt, vt, tm, pm, cs["f_const"][n])
+        forces_const = forces_const + g_ctl
+        extra = [tlin]
     # constant Omega: the constraint is imposed on the acceleration, b^T a = 0, which keeps
     # b^T q = Omega t and b^T v = Omega (x0 satisfies all three); imposed on the angle instead,
     # the multiplier would carry an undamped step-to-step alternation fed by the round-off of
     # b^T q (it grows with Omega t)
     r_c = 0.0
     g = (
-        cs["f_const"]
+        forces_const
         + unbalance_force(rs, tm, pm[2])
         - ca.mtimes(cs["C"], vt)
         - ca.mtimes(cs["K"], qt)
@@ -492,11 +559,16 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     done, iters = ca.MX(0), ca.MX(0)
     for _ in range(opts.max_iter):
         iters = iters + (1 - done)
-        ak, fk, err = iterate(done, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], pm)
+        ak, fk, err = iterate(done, ak, fk, qt, vt, al, cs["P"], cs["PB"], cs["G"], pm, *extra)
         done = ca.logic_or(done, err < opts.tol)
     q1 = qt + BETA * h * h * ak
     v1 = vt + GAMMA * h * ak
-    lam = ll + ca.mtimes(cs["Pl"], fk)
+    if ctl:
+        lam = controller_torque(
+            rows["top_torsion"], (GAMMA * h, BETA * h * h), rs.top_drive.rated_torque, tlin, ak, pm
+        )
+    else:
+        lam = ll + ca.mtimes(cs["Pl"], fk)
     step = ca.Function(
         "step",
         [x, tm, pm, *cs.values()],

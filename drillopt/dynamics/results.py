@@ -25,6 +25,9 @@ UNITS = {
     "torque_on_bit": "N m",
     "force_on_bit": "N",
     "top_drive_torque": "N m",
+    "top_drive_speed": "rad/s",
+    "top_drive_power": "W",
+    "mse": "Pa",
     "hook_load": "N",
     "lateral_displacement": "m",
     "contact_force": "N",
@@ -160,15 +163,17 @@ def stick_slip_metrics(
         ``negative_rop_fraction`` and ``first_negative_rop_s`` (docs/model.md section 6: the law's
         domain; NaN when ROP stays >= 0), ``max_top_drive_torque_n_m``, ``max_iterations``,
         ``mean_iterations``, ``max_lateral_displacement_m``, ``max_contact_force_n``,
-        ``window_start_s``, ``window_end_s``.
+        ``max_top_drive_power_w``, ``mean_mse_pa`` (docs/model.md section 11), ``window_start_s``,
+        ``window_end_s``.
     """
     omega = float(result.attrs.get("rotary_speed_rad_per_s", np.nan))
     return series_metrics(
         result.time,
-        {name: result[name] for name in METRIC_SERIES},
+        {name: result[name] for name in METRIC_SERIES if name in result.dataset},
         omega,
         window,
         stick_speed,
+        float(result.attrs.get("bit_area_m2", np.nan)),
     )
 
 
@@ -178,6 +183,8 @@ METRIC_SERIES = (
     "bit_speed",
     "force_on_bit",
     "top_drive_torque",
+    "top_drive_power",
+    "torque_on_bit",
     "iterations",
     "lateral_displacement",
     "contact_force",
@@ -190,6 +197,7 @@ def series_metrics(
     omega: float,
     window: tuple[float, float] | None = None,
     stick_speed: float | None = None,
+    bit_area: float = float("nan"),
 ) -> dict[str, float]:
     """:func:`stick_slip_metrics` on plain arrays.
 
@@ -204,6 +212,9 @@ def series_metrics(
         Top-drive speed Omega (rad/s).
     window, stick_speed
         As in :func:`stick_slip_metrics`.
+    bit_area : float
+        A_bit (m^2) of the MSE; NaN (and the series ``top_drive_power``, ``torque_on_bit``
+        absent: a result saved before they existed) gives NaN for the metrics that need them.
     """
     t_a, t_b = (t[0], t[-1]) if window is None else window
     if not (t[0] - 1e-12 <= t_a < t_b <= t[-1] + 1e-12):
@@ -232,6 +243,14 @@ def series_metrics(
 
     f_bit = series["force_on_bit"][sel]
     its = series["iterations"][sel]
+    nan = float("nan")
+    power = series.get("top_drive_power")
+    t_bit = series.get("torque_on_bit")
+    mean_rop = tmean(rop)
+    mse = nan
+    if t_bit is not None and mean_rop > 0:
+        # the energy delivered at the bit per volume drilled (kernel.window_metrics)
+        mse = (tmean(-f_bit * rop) + tmean(-t_bit[sel] * w)) / (bit_area * mean_rop)
     return {
         "stick_slip_severity": float((w.max() - w.min()) / (2 * omega)) if omega else np.nan,
         "stick_time_fraction": tmean(w < stick),
@@ -248,6 +267,8 @@ def series_metrics(
         "mean_iterations": float(its[ts > t[0]].mean()) if (ts > t[0]).any() else 0.0,
         "max_lateral_displacement_m": float(series["lateral_displacement"][sel].max()),
         "max_contact_force_n": float(series["contact_force"][sel].max()),
+        "max_top_drive_power_w": nan if power is None else float(np.nanmax(np.abs(power[sel]))),
+        "mean_mse_pa": float(mse),
         "window_start_s": float(t_a),
         "window_end_s": float(t_b),
     }

@@ -20,7 +20,7 @@ from drillopt.dynamics.engine import Engine
 from drillopt.dynamics.kernel import DIVERGENCE_LIMIT, NODE_SERIES, SCALAR_SERIES
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem, build_functions
 from drillopt.dynamics.results import Result
-from drillopt.dynamics.system import DynamicsOptions, ReducedSystem, reduced_system
+from drillopt.dynamics.system import PARAMETERS, DynamicsOptions, ReducedSystem, reduced_system
 from drillopt.io.case import Case
 from drillopt.reduced.model import Model, build_model
 
@@ -68,26 +68,40 @@ class Simulator:
         rotary_speed: float | None = None,
         inlet_velocity: float | None = None,
         hook_load_deviation: float = 0.0,
+        k_p: float | None = None,
+        k_i: float | None = None,
     ) -> np.ndarray:
-        """p = (f_c, U_in, Omega, W_0 - w_0), defaults from the case."""
+        """p (:data:`~drillopt.dynamics.system.PARAMETERS`): (f_c, U_in, Omega, W_0 - w_0) and
+        the top drive's gains (k_p, k_i), defaults from the case and its top drive."""
         op, fl = self.case.operating_point, self.case.fluid
+        g_p, g_i = self.system.gains
         p = np.array(
             [
                 op.bit_force if bit_force is None else bit_force,
                 fl.inlet_velocity if inlet_velocity is None else inlet_velocity,
                 op.rotary_speed if rotary_speed is None else rotary_speed,
                 hook_load_deviation,
+                g_p if k_p is None else k_p,
+                g_i if k_i is None else k_i,
             ],
             float,
         )
-        names = ("bit_force", "inlet_velocity", "rotary_speed", "hook_load_deviation")
-        for nm, val in zip(names, p, strict=True):
+        for nm, val in zip(PARAMETERS, p, strict=True):
             if not np.isfinite(val):
                 raise ValueError(f"{nm}: got {val!r}, expected a finite number")
         if p[0] < 0:
             raise ValueError(f"bit_force: got {p[0]!r} N, expected >= 0")
         if p[1] < 0:
             raise ValueError(f"inlet_velocity: got {p[1]!r} m/s, expected >= 0")
+        if (k_p is not None or k_i is not None) and self.system.top_drive is None:
+            raise ValueError(
+                "k_p, k_i: got gains for an ideal top drive, expected none (the gains belong to "
+                "a controlled top drive: [top_drive] model = 'controlled' or the option "
+                "top_drive = 'soft' / 'stiff')"
+            )
+        for nm, val in (("k_p", p[4]), ("k_i", p[5])):
+            if val < 0:
+                raise ValueError(f"{nm}: got {val!r}, expected a gain >= 0")
         w2 = self.system.hook_load_max
         if p[0] - p[3] > w2:
             raise ValueError(
@@ -123,7 +137,8 @@ class Simulator:
         Parameters
         ----------
         p : array_like, optional
-            (f_c, U_in, Omega, W_0 - w_0) in SI units; see :meth:`parameters`.
+            (f_c, U_in, Omega, W_0 - w_0[, k_p, k_i]) in SI units (the gains default to the
+            top drive's); see :meth:`parameters`.
         progress : callable, optional
             Called after each chunk with (simulated time, end time).
         keep_states : bool
@@ -136,7 +151,7 @@ class Simulator:
             ``stop_on_nonconvergence`` is False): says at what time and in which quantity;
             its ``result`` holds the steps before.
         """
-        p = self.parameters() if p is None else np.asarray(p, float)
+        p = self.parameters() if p is None else self.system.parameter_rows(p)[0]
         run = self.engine(keep_states).run(
             p[None, :],
             stop_on_nonconvergence=self.stop_on_nonconvergence,
@@ -213,6 +228,9 @@ class Simulator:
             torque_on_bit=series["torque_on_bit"],
             force_on_bit=series["force_on_bit"],
             top_drive_torque=series["top_drive_torque"],
+            top_drive_speed=series["top_drive_speed"],
+            top_drive_power=series["top_drive_power"],
+            mse=series["mse"],
             hook_load=np.full_like(t, hook),
             lateral_displacement=series["lateral_displacement"],
             contact_force=series["contact_force"],
@@ -224,6 +242,10 @@ class Simulator:
                 "inlet_velocity_m_per_s": float(p[1]),
                 "rotary_speed_rad_per_s": float(p[2]),
                 "hook_load_deviation_n": float(p[3]),
+                "top_drive": top_drive_attrs(rs, p),
+                "bit_area_m2": rs.bit_area,
+                "rated_torque_n_m": self.case.rig.rated_torque,
+                "rated_power_w": rs.rated_power,
                 "options": dataclasses.asdict(rs.options),
                 "backend": self.rollout.backend,
                 "wall_time_s": wall,
@@ -232,6 +254,23 @@ class Simulator:
             },
             states=states,
         )
+
+
+def top_drive_attrs(rs: ReducedSystem, p: np.ndarray) -> dict:
+    """The top drive of a run as plain data: model, tuning, gains, inertia, rating."""
+    td = rs.top_drive
+    if td is None:
+        return {"model": "ideal"}
+    return {
+        "model": "controlled",
+        "tuning": td.tuning,
+        "k_p_n_m_s_per_rad": float(p[4]),
+        "k_i_n_m_per_rad": float(p[5]),
+        "inertia_kg_m2": td.inertia,
+        "rated_torque_n_m": td.rated_torque,
+        "impedance_n_m_s_per_rad": td.impedance,
+        "tuning_frequency_rad_per_s": td.tuning_frequency,
+    }
 
 
 def simulator(
@@ -276,6 +315,8 @@ def simulate(
     progress: Callable[[float, float], None] | None = None,
     keep_states: bool = False,
     stop_on_nonconvergence: bool = True,
+    k_p: float | None = None,
+    k_i: float | None = None,
 ) -> Result:
     """Simulate ``case`` (docs/model.md sections 6-7) and return a
     :class:`~drillopt.dynamics.results.Result`.
@@ -301,6 +342,8 @@ def simulate(
     stop_on_nonconvergence : bool
         Stop (SimulationError) at the first step whose correction did not converge; False:
         keep going and flag the steps.
+    k_p, k_i : float, optional
+        Gains of a controlled top drive (N m s/rad, N m/rad); default the tuning's.
 
     Returns
     -------
@@ -315,7 +358,7 @@ def simulate(
     """
     sim = simulator(case, options, model, compiler)
     sim.stop_on_nonconvergence = stop_on_nonconvergence
-    p = sim.parameters(bit_force, rotary_speed, inlet_velocity, hook_load_deviation)
+    p = sim.parameters(bit_force, rotary_speed, inlet_velocity, hook_load_deviation, k_p, k_i)
     try:
         res = sim.run(p, progress=progress, keep_states=keep_states)
     except SimulationError as err:
@@ -333,4 +376,5 @@ __all__ = [
     "Simulator",
     "simulate",
     "simulator",
+    "top_drive_attrs",
 ]

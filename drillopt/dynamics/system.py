@@ -14,7 +14,9 @@ right-hand side, :mod:`drillopt.fe.nonlinear`):
         - phi_top,u (W_0 - w_0) + sum_nodes (phi_v F_y + phi_w F_z + phi_x T_x) + b lambda,
     b^T q = Omega t   (b = phi_top,x: the imposed top rotation; lambda is the top-drive torque),
 
-with z = (f_c, U_in, Omega) the setpoints and W_0 - w_0 the hook-load deviation.
+with z = (f_c, U_in, Omega) the setpoints and W_0 - w_0 the hook-load deviation; with a
+controlled top drive the constraint gives way to the top drive's inertia and its PI torque
+(docs/model.md section 11).
 """
 
 from __future__ import annotations
@@ -24,14 +26,28 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drillopt.dynamics.topdrive import TopDriveData, top_drive_data
 from drillopt.fe.mesh import DOF
 from drillopt.fe.nonlinear import NonlinearData, nonlinear_data
 from drillopt.io.case import KINEMATICS, Case
 from drillopt.io.schema import choice_problem
 from drillopt.reduced.modes import ReducedModel
 
-#: Order of the parameter vector p of every dynamics Function.
-PARAMETERS = ("bit_force", "inlet_velocity", "rotary_speed", "hook_load_deviation")
+#: Order of the parameter vector p of every dynamics Function: the setpoints, the hook-load
+#: deviation and the gains of a controlled top drive (unused by an ideal one).
+PARAMETERS = (
+    "bit_force",
+    "inlet_velocity",
+    "rotary_speed",
+    "hook_load_deviation",
+    "top_drive_kp",
+    "top_drive_ki",
+)
+#: the number of entries of p
+N_PARAMETERS = len(PARAMETERS)
+#: the ``top_drive`` option: the case's top drive (None), or one of these
+TOP_DRIVE_CHOICES = ("ideal", "soft", "stiff")
+
 STARTS = ("seed", "steady")
 METHODS = ("newton", "fixed-point")
 
@@ -80,6 +96,9 @@ class DynamicsOptions:
     kinematics : str or None
         "consistent" or "seed" (:mod:`drillopt.fe.nonlinear`); None takes the case's
         ``model.kinematics``.
+    top_drive : {"ideal", "soft", "stiff"} or None
+        The top drive: None takes the case's ``[top_drive]``; "ideal" imposes the rotation;
+        "soft" and "stiff" a controlled top drive with those tunings (docs/model.md section 11).
     """
 
     dt: float = 2e-3
@@ -97,6 +116,7 @@ class DynamicsOptions:
     initial_twist: float = 0.0
     nonlinear: bool | None = None
     kinematics: str | None = None
+    top_drive: str | None = None
 
     def __post_init__(self) -> None:
         problems = []
@@ -132,6 +152,9 @@ class DynamicsOptions:
         bad_kinematics = choice_problem("kinematics", self.kinematics, (*KINEMATICS, None))
         if bad_kinematics is not None:
             problems.append(bad_kinematics)
+        bad_top = choice_problem("top_drive", self.top_drive, (*TOP_DRIVE_CHOICES, None))
+        if bad_top is not None:
+            problems.append(bad_top)
         if problems:
             raise ValueError("; ".join(problems))
 
@@ -166,6 +189,12 @@ class ReducedSystem:
         (n_nodes, n): rows of phi.
     nonlinear : NonlinearData or None
         Data of the full nonlinear forces on the basis, when ``options.nonlinear``.
+    top_drive : TopDriveData or None
+        The controlled top drive; None for an ideal one (the rotation imposed).
+    bit_area : float
+        A_bit = pi D_hole^2 / 4 (m^2), for the mechanical specific energy.
+    rated_power : float
+        The top drive's power rating (W), for reports.
     """
 
     reduced: ReducedModel
@@ -183,20 +212,45 @@ class ReducedSystem:
     first_torsional: int = -1
     first_lateral: tuple[int, ...] = ()
     nonlinear: NonlinearData | None = field(default=None, repr=False)
+    top_drive: TopDriveData | None = None
+    bit_area: float = float("nan")
+    rated_power: float = float("nan")
 
     @property
     def n(self) -> int:
         return self.reduced.n_modes
 
+    @property
+    def gains(self) -> tuple[float, float]:
+        """The top drive's default (k_p, k_i); (0, 0) for an ideal top drive (unused)."""
+        td = self.top_drive
+        return (0.0, 0.0) if td is None else (td.k_p, td.k_i)
+
+    def parameters(
+        self, bit_force: float, inlet_velocity: float, rotary_speed: float, deviation: float = 0.0
+    ) -> np.ndarray:
+        """p (:data:`PARAMETERS`) of a setpoint with the top drive's default gains."""
+        return np.array([bit_force, inlet_velocity, rotary_speed, deviation, *self.gains])
+
+    def parameter_rows(self, P: np.ndarray) -> np.ndarray:
+        """(b, 4) rows (f_c, U_in, Omega, W_0 - w_0) completed with the default gains; (b, 6)
+        rows are returned as they are."""
+        P = np.atleast_2d(np.asarray(P, float))
+        if P.shape[1] == N_PARAMETERS:
+            return P
+        if P.shape[1] != 4:
+            raise ValueError(
+                f"P: got rows of {P.shape[1]} entries, expected 4 (f_c, U_in, Omega, dW) or "
+                f"{N_PARAMETERS} ({', '.join(PARAMETERS)})"
+            )
+        return np.hstack([P, np.tile(self.gains, (P.shape[0], 1))])
+
     def default_parameters(self, case: Case) -> np.ndarray:
-        """p = (f_c, U_in, Omega, W_0 - w_0) of the case's operating point (deviation 0)."""
-        return np.array(
-            [
-                case.operating_point.bit_force,
-                case.fluid.inlet_velocity,
-                case.operating_point.rotary_speed,
-                0.0,
-            ]
+        """p of the case's operating point (deviation 0, the top drive's default gains)."""
+        return self.parameters(
+            case.operating_point.bit_force,
+            case.fluid.inlet_velocity,
+            case.operating_point.rotary_speed,
         )
 
 
@@ -274,4 +328,7 @@ def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) 
         nonlinear=nonlinear_data(case, phi, shear=reduced.shear, kinematics=options.kinematics)
         if options.nonlinear
         else None,
+        top_drive=top_drive_data(case, reduced, rows, options.top_drive),
+        bit_area=float(np.pi * case.borehole.diameter**2 / 4),
+        rated_power=float(case.rig.rated_power),
     )

@@ -25,8 +25,13 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "Material",
             "ModelOptions",
             "OperatingPoint",
+            "Rig",
+            "STIFF_FACTOR",
             "Section",
             "Stabilizer",
+            "TOP_DRIVE_MODELS",
+            "TOP_DRIVE_TUNINGS",
+            "TopDrive",
         ],
         "casefile": [
             "CaseError",

@@ -235,6 +235,70 @@ class Excitation:
     eccentricity: float = 0.0
 
 
+#: Top-drive models (docs/model.md section 11): "ideal" imposes the rotation (the seed),
+#: "controlled" puts the top drive's inertia and a PI speed controller on the top node
+TOP_DRIVE_MODELS = ("ideal", "controlled")
+#: Named tunings of the controlled top drive's PI gains (docs/model.md section 11)
+TOP_DRIVE_TUNINGS = ("soft", "stiff", "custom")
+
+
+@dataclass(frozen=True)
+class TopDrive:
+    """The top drive (docs/model.md section 11); ideal by default, as in the seed.
+
+    Attributes
+    ----------
+    model : {"ideal", "controlled"}
+        "ideal": the top node's rotation is imposed (Omega t); "controlled": the top drive's
+        rotary inertia on the top node's rotation and a PI controller on the top speed.
+    tuning : {"soft", "stiff", "custom"}
+        The controller's gains: "soft" (impedance matched at the first torsional frequency with
+        the top held), "stiff" (the soft gains times :data:`STIFF_FACTOR`), "custom" (``k_p``,
+        ``k_i`` as given).
+    inertia : float
+        J (kg m^2), the rotating parts of the top drive referred to the quill.
+    k_p : float or None
+        Proportional gain (N m s/rad), with ``tuning = "custom"``.
+    k_i : float or None
+        Integral gain (N m/rad), with ``tuning = "custom"``.
+    """
+
+    model: str = "ideal"
+    tuning: str = "soft"
+    inertia: float = 500.0
+    k_p: float | None = None
+    k_i: float | None = None
+
+    @property
+    def controlled(self) -> bool:
+        return self.model == "controlled"
+
+
+#: the "stiff" tuning's gains: the soft ones times this factor (an energy reflection of
+#: ((50 - 1) / (50 + 1))^2 = 0.92 at the tuning frequency; docs/model.md section 11)
+STIFF_FACTOR = 50.0
+
+
+@dataclass(frozen=True)
+class Rig:
+    """The rig's ratings (docs/model.md section 11).
+
+    Attributes
+    ----------
+    rated_torque : float
+        The top drive's continuous torque rating (N m): the controlled motor torque saturates
+        at it.
+    rated_power : float
+        The top drive's continuous power rating (W).
+    hook_load_capacity : float
+        The hoisting system's rated hook load (N).
+    """
+
+    rated_torque: float = 50.8e3
+    rated_power: float = 597e3
+    hook_load_capacity: float = 4448e3
+
+
 #: Kinematics of the full nonlinear forces (see drillopt.fe.nonlinear), the one declaration of the
 #: choices: the case files, the dynamics options, the nonlinear forces and the command line use it.
 KINEMATICS = ("consistent", "seed")
@@ -272,12 +336,14 @@ class ModelOptions:
 
 @dataclass(frozen=True)
 class Basis:
-    """How many normal modes of each type the reduced basis keeps (docs/model.md section 7)."""
+    """How many normal modes of each type the reduced basis keeps (docs/model.md section 7),
+    and whether the top-torque attachment vector joins them (docs/model.md section 11)."""
 
     axial: int = 10
     torsional: int = 10
     lateral: int = 10
     rigid: int = 2
+    top_attachment: bool = False
 
 
 @dataclass(frozen=True)
@@ -294,6 +360,8 @@ class Case:
         See the respective classes.
     model : ModelOptions
         Which forces are on (the ``[model]`` table of a case file).
+    top_drive, rig : TopDrive, Rig
+        The top drive and the rig's ratings (the ``[top_drive]`` and ``[rig]`` tables).
     stabilizers : tuple of Stabilizer
         Each must sit on a node of the mesh.
     gravity : float
@@ -314,6 +382,8 @@ class Case:
     basis: Basis = field(default_factory=Basis)
     excitation: Excitation = field(default_factory=Excitation)
     model: ModelOptions = field(default_factory=ModelOptions)
+    top_drive: TopDrive = field(default_factory=TopDrive)
+    rig: Rig = field(default_factory=Rig)
     stabilizers: tuple[Stabilizer, ...] = ()
     gravity: float = 9.81
     description: str = ""

@@ -37,8 +37,10 @@ from drillopt.io.case import (
     Material,
     ModelOptions,
     OperatingPoint,
+    Rig,
     Section,
     Stabilizer,
+    TopDrive,
 )
 from drillopt.io.caseschema import CASE_SCHEMA
 from drillopt.io.schema import (
@@ -242,6 +244,38 @@ def _fluid(ck: Checker, top: Mapping[str, Any], top_section: Section | None) -> 
     return Fluid(inlet_velocity=u, **v) if all_valid(v) and u is not None else None
 
 
+def _top_drive(ck: Checker, top: Mapping[str, Any]) -> TopDrive | None:
+    """The ``[top_drive]`` table: k_p and k_i together, and only with tuning = "custom"."""
+    if "top_drive" not in top:
+        return TopDrive()
+    raw = top["top_drive"]
+    v = ck.read(raw, "top_drive", _T("top_drive"))
+    if v is None:
+        return None
+    given = [k for k in ("k_p", "k_i") if v[k] is not ABSENT]
+    custom = v["tuning"] == "custom"
+    if custom and len(given) < 2:
+        missing = next(k for k in ("k_p", "k_i") if k not in given)
+        ck.add(
+            f"top_drive.{missing}",
+            "nothing (missing field)",
+            "a gain: tuning = 'custom' needs both k_p and k_i",
+        )
+        return None
+    if not custom and given:
+        ck.add(
+            f"top_drive.{given[0]}",
+            show(raw[given[0]]),
+            f"no {given[0]}: the gains are given only with tuning = 'custom' "
+            f"(top_drive.tuning is {v['tuning']!r})",
+        )
+        return None
+    for k in ("k_p", "k_i"):
+        if v[k] is ABSENT:
+            v[k] = None
+    return TopDrive(**v) if all_valid(v) else None
+
+
 def _build(data: Any, source: str) -> Case:
     if not isinstance(data, Mapping):
         raise CaseError([f"case: got {show(data)}, expected a table (a TOML document)"], source)
@@ -286,6 +320,8 @@ def _build(data: Any, source: str) -> Case:
     basis = simple(Basis, "basis", Basis())
     excitation = simple(Excitation, "excitation", Excitation())
     model = simple(ModelOptions, "model", ModelOptions())
+    top_drive = _top_drive(ck, top)
+    rig = simple(Rig, "rig", Rig())
 
     ck.raise_if_any(CaseError, source)
     return Case(
@@ -304,6 +340,8 @@ def _build(data: Any, source: str) -> Case:
         basis=basis,
         excitation=excitation,
         model=model,
+        top_drive=top_drive,
+        rig=rig,
     )
 
 
@@ -420,11 +458,22 @@ def case_to_dict(case: Case) -> dict[str, Any]:
     out["fluid"] = dump_fields(case.fluid, _T("fluid").fields, skip=("flow_rate",))
     for name in ("bit_rock", "contact", "damping", "operating_point", "hook_load"):
         out[name] = dump_fields(getattr(case, name), _T(name).fields)
-    out["basis"] = {f.name: int(getattr(case.basis, f.name)) for f in dataclasses.fields(Basis)}
+    out["basis"] = {
+        f.name: int(getattr(case.basis, f.name))
+        for f in dataclasses.fields(Basis)
+        if f.name != "top_attachment"
+    }
+    if case.basis.top_attachment:
+        out["basis"]["top_attachment"] = True
     if case.excitation != Excitation():
         out["excitation"] = dump_fields(case.excitation, _T("excitation").fields)
     if case.model != ModelOptions():
         out["model"] = dump_fields(case.model, _T("model").fields)
+    if case.top_drive != TopDrive():
+        skip = () if case.top_drive.tuning == "custom" else ("k_p", "k_i")
+        out["top_drive"] = dump_fields(case.top_drive, _T("top_drive").fields, skip=skip)
+    if case.rig != Rig():
+        out["rig"] = dump_fields(case.rig, _T("rig").fields)
     return out
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from drillopt.io.case import KINEMATICS, Basis
+from drillopt.io.case import KINEMATICS, TOP_DRIVE_MODELS, TOP_DRIVE_TUNINGS, Basis, Rig, TopDrive
 from drillopt.io.schema import NON_NEGATIVE, POSITIVE, Field, Table
 
 __all__ = ["CASE_SCHEMA"]
@@ -231,6 +231,16 @@ _BASIS = Table(
             default=_BASIS_DEFAULTS.rigid,
             description="the number of rigid-body modes (axial, then torsional)",
         ),
+        "top_attachment": Field(
+            "boolean",
+            example="true",
+            required=False,
+            default=False,
+            description=(
+                "whether the static response to a torque at the top (an attachment vector) "
+                "joins the modes: the string's residual compliance seen by a controlled top drive"
+            ),
+        ),
     },
     "The normal modes kept in the reduced basis, by type (docs/model.md section 7).",
     required=False,
@@ -283,6 +293,96 @@ _MODEL = Table(
     required=False,
 )
 
+_TOP_DRIVE_DEFAULTS = TopDrive()
+_RIG_DEFAULTS = Rig()
+
+_TOP_DRIVE = Table(
+    "top_drive",
+    {
+        "model": Field(
+            "text",
+            example="controlled",
+            choices=TOP_DRIVE_MODELS,
+            required=False,
+            default=_TOP_DRIVE_DEFAULTS.model,
+            description=(
+                "ideal (the rotation imposed, as in the seed) or controlled (the top drive's "
+                "inertia and a PI speed controller on the top node)"
+            ),
+        ),
+        "tuning": Field(
+            "text",
+            example="soft",
+            choices=TOP_DRIVE_TUNINGS,
+            required=False,
+            default=_TOP_DRIVE_DEFAULTS.tuning,
+            description=(
+                "the PI gains of a controlled top drive: soft (impedance matched, the soft-speed "
+                "tuning), stiff (50 x the soft gains) or custom (k_p and k_i given)"
+            ),
+        ),
+        "inertia": _q(
+            "kg*m^2",
+            "500 kg*m^2",
+            "the top drive's rotary inertia referred to the quill (a controlled top drive)",
+            required=False,
+            default="500 kg*m^2",
+            **POSITIVE,
+        ),
+        "k_p": _q(
+            "N*m*s",
+            "12 kN*m*s",
+            "the proportional gain in N m s/rad (tuning = custom)",
+            required=False,
+            default=None,
+            **NON_NEGATIVE,
+        ),
+        "k_i": _q(
+            "N*m",
+            "30 kN*m",
+            "the integral gain in N m/rad (tuning = custom)",
+            required=False,
+            default=None,
+            **NON_NEGATIVE,
+        ),
+    },
+    "The top drive (docs/model.md section 11); ideal, as in the seed, by default.",
+    required=False,
+    rules=('`k_p` and `k_i` are given together, and only with `tuning = "custom"`.',),
+)
+
+_RIG = Table(
+    "rig",
+    {
+        "rated_torque": _q(
+            "N*m",
+            "50.8 kN*m",
+            "the top drive's continuous torque rating (a controlled motor torque saturates at it)",
+            required=False,
+            default="50.8 kN*m",
+            **POSITIVE,
+        ),
+        "rated_power": _q(
+            "W",
+            "597 kW",
+            "the top drive's continuous power rating",
+            required=False,
+            default="597 kW",
+            **POSITIVE,
+        ),
+        "hook_load_capacity": _q(
+            "N",
+            "4448 kN",
+            "the hoisting system's rated hook load",
+            required=False,
+            default="4448 kN",
+            **POSITIVE,
+        ),
+    },
+    "The rig's ratings (docs/model.md section 11); defaults of a 500 short ton, 800 hp top drive.",
+    required=False,
+)
+
 #: The schema of a case file.
 CASE_SCHEMA = Table(
     "",
@@ -314,5 +414,7 @@ CASE_SCHEMA = Table(
         _BASIS,
         _EXCITATION,
         _MODEL,
+        _TOP_DRIVE,
+        _RIG,
     ),
 )

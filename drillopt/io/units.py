@@ -55,6 +55,7 @@ _DESCRIPTIONS: dict[str, tuple[str, str]] = {
     "m/s^2": ("an acceleration", "9.81 m/s^2"),
     "kg": ("a mass", "1000 kg"),
     "kg*m^2": ("a mass moment of inertia", "480 kg*m^2"),
+    "W": ("a power", "597 kW"),
     "dimensionless": ("a plain number (no unit)", "0.29"),
 }
 

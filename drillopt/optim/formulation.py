@@ -167,6 +167,15 @@ class Formulation:
                 out.append(dataclasses.replace(row, grad_aux=grad_aux))
         return out
 
+    def values(self, ev: Evaluation) -> np.ndarray:
+        """One value per limit (each must be <= 0), no auxiliary variables and no gradients:
+        ``RiskMeasure.smooth_value`` of the smooth per-scenario values (the derivative-free
+        solver's constraints, :mod:`drillopt.optim.dfo`)."""
+        w = ev.weights
+        return np.array(
+            [t.measure.smooth_value(t.limit, ev.limit(t.kind).value, w) for t in self.terms]
+        )
+
     # -- reports ---------------------------------------------------------------------------
     def report(self, ev: Evaluation) -> dict:
         """E[ROP], Std[ROP] and each limit's exact measure and margin at ``ev`` (plain data)."""

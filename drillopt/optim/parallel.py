@@ -41,19 +41,21 @@ class ScenarioSpec:
         return hashlib.sha256(pickle.dumps(self)).hexdigest()
 
 
-#: per process: the scenario Functions of each spec built here
-_BUILT: dict[str, tuple] = {}
+#: per process: the scenario Functions of each spec built here ("fun", and "sen" once asked)
+_BUILT: dict[str, dict] = {}
 
 
-def scenario_functions(spec: ScenarioSpec):
-    """(quantities p -> q, sensitivities (p, p_dot (4 x 3)) -> (q, dq)) of one scenario,
-    compiled (cached), built once per process and spec."""
+def scenario_functions(spec: ScenarioSpec, derivatives: bool = True):
+    """(quantities p -> q, sensitivities (p, p_dot (6 x 3)) -> (q, dq)) of one scenario,
+    compiled (cached), built once per process and spec; the sensitivities only when
+    ``derivatives`` (None otherwise, unless built already)."""
     key = spec.key()
+    from drillopt.dynamics.compile import compiled
+    from drillopt.optim.quantities import Window, quantity_function, sensitivity_function
+
     if key not in _BUILT:
-        from drillopt.dynamics.compile import compiled
         from drillopt.dynamics.newmark import build_functions
         from drillopt.dynamics.system import reduced_system
-        from drillopt.optim.quantities import Window, quantity_function, sensitivity_function
         from drillopt.reduced.model import build_model
 
         model = build_model(spec.case)
@@ -61,16 +63,20 @@ def scenario_functions(spec: ScenarioSpec):
         sym = build_functions(rs)
         win = Window(spec.window[0], spec.window[1], spec.options.dt)
         fun = quantity_function(rs, sym, win, spec.tau_speed, spec.tau_force)
+        _BUILT[key] = {"parts": (rs, sym, win), "fun": compiled(fun, spec.compiler).function}
+    built = _BUILT[key]
+    if derivatives and "sen" not in built:
+        rs, sym, win = built["parts"]
         sen = sensitivity_function(rs, sym, win, spec.tau_speed, spec.tau_force, directions=3)
-        _BUILT[key] = (compiled(fun, spec.compiler).function, compiled(sen, spec.compiler).function)
-    return _BUILT[key]
+        built["sen"] = compiled(sen, spec.compiler).function
+    return built["fun"], built.get("sen")
 
 
 def evaluate_columns(
     spec: ScenarioSpec, P: np.ndarray, seeds: np.ndarray | None
 ) -> tuple[np.ndarray, np.ndarray | None]:
-    """Scenarios P (4 x k) one by one: q (7 x k), and dq (7 x 3k) when ``seeds`` (4 x 3k)."""
-    fun, sen = scenario_functions(spec)
+    """Scenarios P (6 x k) one by one: q (7 x k), and dq (7 x 3k) when ``seeds`` (6 x 3k)."""
+    fun, sen = scenario_functions(spec, derivatives=seeds is not None)
     k = P.shape[1]
     if seeds is None:
         return np.hstack([np.array(fun(P[:, j])) for j in range(k)]), None
@@ -80,8 +86,8 @@ def evaluate_columns(
     return q, dq
 
 
-def _warm(spec: ScenarioSpec) -> None:
-    scenario_functions(spec)
+def _warm(spec: ScenarioSpec, derivatives: bool) -> None:
+    scenario_functions(spec, derivatives)
 
 
 class ScenarioPool:
@@ -97,6 +103,9 @@ class ScenarioPool:
         Processes (for "dask" without ``scheduler``: a LocalCluster of that many).
     scheduler : str, optional
         Address of a running Dask scheduler.
+    derivatives : bool
+        Build the sensitivities when the workers start (False: on the first evaluation that
+        asks for them).
     """
 
     def __init__(
@@ -105,6 +114,7 @@ class ScenarioPool:
         executor: str = "processes",
         workers: int = 2,
         scheduler: str | None = None,
+        derivatives: bool = True,
     ) -> None:
         if executor not in POOL_EXECUTORS:
             raise ValueError(f"executor: got {executor!r}, expected one of {POOL_EXECUTORS}")
@@ -123,7 +133,7 @@ class ScenarioPool:
                     max_workers=self.workers,
                     mp_context=multiprocessing.get_context("spawn"),
                     initializer=_warm,
-                    initargs=(spec,),
+                    initargs=(spec, bool(derivatives)),
                 )
             self._finalizer = weakref.finalize(self, self._pool.shutdown, wait=True)
         else:
@@ -150,7 +160,7 @@ class ScenarioPool:
     def evaluate(
         self, P: np.ndarray, seeds: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """The K columns of P (4 x K) in parts, one per worker; results in column order."""
+        """The K columns of P (6 x K) in parts, one per worker; results in column order."""
         P = np.asarray(P, float)
         K = P.shape[1]
         parts = [c for c in np.array_split(np.arange(K), min(self.workers, K)) if c.size]

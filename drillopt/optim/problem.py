@@ -32,7 +32,7 @@ from cachetools import FIFOCache
 
 from drillopt.dynamics.compile import compiled
 from drillopt.dynamics.newmark import build_functions
-from drillopt.dynamics.system import reduced_system
+from drillopt.dynamics.system import N_PARAMETERS, reduced_system
 from drillopt.fe.fluid import fluid_state
 from drillopt.optim.limits import BUCKLING, STICK_SLIP, LimitArrays, LimitKind, limit_kind
 from drillopt.optim.parallel import ScenarioPool, ScenarioSpec
@@ -179,6 +179,7 @@ class ScenarioEvaluator:
         workers: int | None = None,
         executor: str = "processes",
         scheduler: str | None = None,
+        derivatives: bool = True,
     ) -> ScenarioEvaluator:
         """Build (or load from the code cache) the compiled Functions of a study's problem.
 
@@ -200,6 +201,9 @@ class ScenarioEvaluator:
             Where the workers run.
         scheduler : str, optional
             Address of a running Dask scheduler (implies ``executor="dask"``).
+        derivatives : bool
+            Build the forward sensitivities too (False: values only, for the derivative-free
+            solver; :meth:`evaluate` with derivatives then raises).
         """
         if workers is not None and (
             isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1
@@ -229,16 +233,18 @@ class ScenarioEvaluator:
                 "dask" if scheduler is not None else executor,
                 workers if workers is not None else 2,
                 scheduler,
+                derivatives,
             )
         else:
             fun = quantity_function(rs, sym, win, tau_w, tau_f)
             # forward sensitivities along the three decisions (the chain rule through
             # dW_k(f_c) is in the seeds: see evaluate)
-            jac = sensitivity_function(rs, sym, win, tau_w, tau_f, directions=3)
             # mapped over the rule's K scenarios (one call per evaluation)
             K = rule(float(study.start_point()[0])).weights.size
             fun_c = compiled(fun.map(K), compiler).function
-            jac_c = compiled(jac.map(K), compiler).function
+            if derivatives:
+                jac = sensitivity_function(rs, sym, win, tau_w, tau_f, directions=3)
+                jac_c = compiled(jac.map(K), compiler).function
         crit = study_critical_bit_force(study, model)
         fl1 = fluid_state(case, model.fe.mesh, 1.0)
         return cls(
@@ -266,14 +272,20 @@ class ScenarioEvaluator:
         t0 = time.perf_counter()
         sc = self.rule(float(z[0]))
         K = sc.weights.size
-        P = np.empty((4, K))
+        P = np.empty((N_PARAMETERS, K))
         P[:3] = z[:, None]
         P[3] = sc.deviations
+        P[4:] = np.asarray(self.system.gains)[:, None]  # the top drive's (unused if ideal)
         grads = {n: np.empty((K, 3)) for n in SMOOTH}
         idx = {n: QUANTITIES.index(n) for n in grads}
         if derivatives:
+            if self.pool is None and self.jac is None:
+                raise ValueError(
+                    "derivatives: this evaluator was built without sensitivities "
+                    "(from_study(..., derivatives=False)); expected derivatives=False"
+                )
             # scenario k's seeds: d p_k / d z, with dW_k depending on f_c
-            seeds = np.zeros((4, 3 * K))
+            seeds = np.zeros((N_PARAMETERS, 3 * K))
             for k in range(K):
                 seeds[:3, 3 * k : 3 * k + 3] = np.eye(3)
                 seeds[3, 3 * k] = sc.d_deviations[k]

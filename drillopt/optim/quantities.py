@@ -34,7 +34,7 @@ import numpy as np
 from drillopt.dynamics.forces import bit_rock
 from drillopt.dynamics.kernel import chain
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem
-from drillopt.dynamics.system import ReducedSystem
+from drillopt.dynamics.system import N_PARAMETERS, ReducedSystem
 from drillopt.optim.sensitivity import tangent_step
 
 #: outputs of the quantity function, in order
@@ -108,7 +108,7 @@ def quantity_function(
         raise ValueError(
             f"tau_speed, tau_force: got {tau_speed!r}, {tau_force!r}, expected temperatures > 0"
         )
-    p = ca.MX.sym("p", 4)
+    p = ca.MX.sym("p", N_PARAMETERS)
     out = sym.setup(p)
     consts, x = list(out[:-1]), out[-1]
     h = rs.options.dt
@@ -144,7 +144,7 @@ def _reduction(rs: ReducedSystem, ns: int, tau_speed: float, tau_force: float) -
     """(rop (1 x ns), w (1 x ns), all converged, p) -> q: the window's quantities (module
     docstring) from the bit's axial and rotational speeds at the window's ns steps."""
     rop, w = ca.MX.sym("rop", 1, ns), ca.MX.sym("w", 1, ns)
-    conv, p = ca.MX.sym("converged"), ca.MX.sym("p", 4)
+    conv, p = ca.MX.sym("converged"), ca.MX.sym("p", N_PARAMETERS)
     wts = np.full(ns, 1.0)
     wts[0] = wts[-1] = 0.5
     wts /= wts.sum()
@@ -174,7 +174,8 @@ def sensitivity_function(
     directions: int = 3,
     chunk: int = 1000,
 ) -> ca.Function:
-    """(p (4), p_dot (4 x D)) -> (q, dq (len(QUANTITIES) x D)) by forward sensitivities.
+    """(p (6), p_dot (6 x D)) -> (q, dq (len(QUANTITIES) x D)) by forward sensitivities
+    (p: :data:`drillopt.dynamics.system.PARAMETERS`).
 
     The directional derivatives dq = (dq/dp) p_dot along the D columns of p_dot, propagated with
     the state through the Newmark steps: each step maps (x, X_dot) to (x_1, X_dot_1), X_dot the
@@ -196,12 +197,13 @@ def sensitivity_function(
     b_ax = ca.DM(rs.rows["bit_axial"]).T
     b_t = ca.DM(rs.rows["bit_torsion"]).T
     n_c = len(CONSTANTS)
-    if sym.nonlinear is None:
+    if sym.nonlinear is None and rs.top_drive is None:
         aug = tangent_step(rs, sym, D)
     else:
-        # the full nonlinear forces: CasADi's forward derivative of the step around it
+        # the full nonlinear forces or a controlled top drive: CasADi's forward derivative of
+        # the step around it
         step, fwd = sym.step, sym.step.forward(D)
-        xs, t1, ps = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", 4)
+        xs, t1, ps = ca.MX.sym("x", 3 * n), ca.MX.sym("t1"), ca.MX.sym("p", N_PARAMETERS)
         cs = [ca.MX.sym(nm, step.sparsity_in(3 + k)) for k, nm in enumerate(CONSTANTS)]
         # the seeds' sparsities: fwd's inputs are (nominal inputs, nominal outputs, seeds)
         n_in, n_out = step.n_in(), step.n_out()
@@ -218,7 +220,7 @@ def sensitivity_function(
         )  # fmt: skip
     roll = chain(aug, chunk, 2, "sensitivity")
 
-    p, p_dot = ca.MX.sym("p", 4), ca.MX.sym("p_dot", 4, D)
+    p, p_dot = ca.MX.sym("p", N_PARAMETERS), ca.MX.sym("p_dot", N_PARAMETERS, D)
     out = sym.setup(p)
     setup_d = sym.setup.forward(D)(p, *out, p_dot)
     consts, consts_d = list(out[:n_c]), list(setup_d[:n_c])

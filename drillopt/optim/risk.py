@@ -119,6 +119,12 @@ class RiskMeasure:
         """What :meth:`measure` is compared with."""
         return float(limit.max)
 
+    def smooth_value(self, limit: Any, g: np.ndarray, w: np.ndarray) -> float:
+        """One constraint value (<= 0) without auxiliary variables, for the derivative-free
+        solver: (measure - bound) / bound of the smooth values g_k."""
+        b = self.bound(limit)
+        return (self.measure(limit, g, w) - b) / b
+
 
 @dataclass(frozen=True)
 class Expectation(RiskMeasure):
@@ -195,6 +201,12 @@ class Chance(RiskMeasure):
 
     def measure(self, limit, g, w):
         return float(w @ (g > limit.max))
+
+    def smooth_value(self, limit, g, w):
+        # the rows' logistic smoothing of the indicator (a step is no model for COBYQA)
+        lvl = float(limit.max)
+        sig = 1.0 / (1.0 + np.exp(-(g - lvl) / (CHANCE_WIDTH * lvl)))
+        return float(w @ sig - limit.eps)
 
     def bound(self, limit):
         return float(limit.eps)

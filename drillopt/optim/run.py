@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from drillopt.optim.study import Study
     from drillopt.reduced.critical import CriticalBitForce
 
-SOLVERS = ("ipopt", "scp")
+SOLVERS = ("ipopt", "scp", "cobyqa")
 
 
 def _rpm(omega: float) -> float:
@@ -91,8 +91,9 @@ def optimize(
         The study.
     nominal : bool
         The nominal problem (W_0 = w_0) instead of the robust one.
-    solver : {"ipopt", "scp"}
-        The solver (docs/optimization.md "Solvers").
+    solver : {"ipopt", "scp", "cobyqa"}
+        The solver (docs/optimization.md "Solvers"); "cobyqa" is derivative-free (for chaotic,
+        impacting runs whose exact gradients are useless) and builds no sensitivities.
     evaluator : ScenarioEvaluator, optional
         The compiled problem, built from the study when not given.
     z_start : sequence of float, optional
@@ -116,7 +117,11 @@ def optimize(
         raise ValueError(f"solver: got {solver!r}, expected one of {SOLVERS}")
     if evaluator is None:
         evaluator = ScenarioEvaluator.from_study(
-            study, nominal=nominal, compiler=compiler, workers=workers
+            study,
+            nominal=nominal,
+            compiler=compiler,
+            workers=workers,
+            derivatives=solver != "cobyqa",
         )
     lo, hi = study.bounds()
     z0 = study.start_point() if z_start is None else np.asarray(z_start, float)
@@ -126,6 +131,20 @@ def optimize(
     if solver == "ipopt":
         res = solve_ipopt(
             evaluator, form, lo, hi, z0, s.ipopt_max_iter, s.ipopt_tol, 5 if verbose else 0
+        )
+    elif solver == "cobyqa":
+        from drillopt.optim.dfo import solve_cobyqa
+
+        res = solve_cobyqa(
+            evaluator,
+            form,
+            lo,
+            hi,
+            z0,
+            s.cobyqa_max_evaluations,
+            s.cobyqa_radius_start,
+            s.cobyqa_radius_end,
+            verbose,
         )
     else:
         from drillopt.optim.scp import solve_scp
@@ -363,7 +382,7 @@ def compare(
     ----------
     study : drillopt.optim.study.Study
         The study.
-    solver : {"ipopt", "scp"}
+    solver : {"ipopt", "scp", "cobyqa"}
         The solver of both problems.
     workers : int, optional
         Worker processes of the Monte Carlo sets (default one per core) and, when more than

@@ -25,7 +25,7 @@ from drillopt.dynamics.newmark import (
     iteration_switch,
     unbalance_force,
 )
-from drillopt.dynamics.system import ReducedSystem
+from drillopt.dynamics.system import N_PARAMETERS, ReducedSystem
 
 
 def _body_with_tangents(body: ca.Function, D: int) -> ca.Function:
@@ -47,15 +47,17 @@ def _column_blocks(M: ca.MX, cols: int, D: int) -> list[ca.MX]:
 
 def tangent_step(rs: ReducedSystem, sym: SymbolicSystem, directions: int) -> ca.Function:
     """(x, X_dot, t1, p, P_dot, *CONSTANTS, *their tangents) -> (x_1, X_dot_1, rop, w, rop_dot,
-    w_dot, converged) of one Newmark step (module docstring; the full nonlinear forces are not
-    supported here: :func:`drillopt.optim.quantities.sensitivity_function` takes CasADi's forward
-    derivative of the step for them).
+    w_dot, converged) of one Newmark step (module docstring; the full nonlinear forces and a
+    controlled top drive are not supported here: :func:`drillopt.optim.quantities.
+    sensitivity_function` takes CasADi's forward derivative of the step for them).
 
     The tangents of a constant C (rows x cols) are the D blocks of rows x (cols D) side by side,
     as CasADi's forward derivatives lay them out.
     """
     if sym.nonlinear is not None:
         raise ValueError("tangent_step: the full nonlinear forces are not supported")
+    if rs.top_drive is not None:
+        raise ValueError("tangent_step: a controlled top drive is not supported")
     n, opts, D = rs.n, rs.options, int(directions)
     h = opts.dt
     sp = {nm: sym.setup.sparsity_out(nm) for nm in CONSTANTS}
@@ -70,7 +72,8 @@ def tangent_step(rs: ReducedSystem, sym: SymbolicSystem, directions: int) -> ca.
     )
 
     x, xd = ca.MX.sym("x", 3 * n), ca.MX.sym("x_dot", 3 * n, D)
-    t1, p, pd = ca.MX.sym("t1"), ca.MX.sym("p", 4), ca.MX.sym("p_dot", 4, D)
+    t1, p = ca.MX.sym("t1"), ca.MX.sym("p", N_PARAMETERS)
+    pd = ca.MX.sym("p_dot", N_PARAMETERS, D)
     cs = {nm: ca.MX.sym(nm, sp[nm]) for nm in CONSTANTS}
     csd = {nm: ca.MX.sym(f"{nm}_dot", ca.repmat(sp[nm], 1, D)) for nm in CONSTANTS}
     q, v, a = x[:n], x[n : 2 * n], x[2 * n :]

@@ -269,6 +269,11 @@ class SolverSettings:
         by its bounds, :meth:`Decision.scale`), in ]0, 1].
     scp_tol : float
         Step and improvement tolerance of the SCP (> 0).
+    cobyqa_max_evaluations : int
+        Evaluation cap of the derivative-free solver (>= 1).
+    cobyqa_radius_start, cobyqa_radius_end : float
+        Its initial and final trust-region radius in the scaled decisions, in ]0, 1],
+        end < start.
     """
 
     ipopt_max_iter: int
@@ -276,6 +281,9 @@ class SolverSettings:
     scp_max_iter: int
     scp_trust_region: float
     scp_tol: float
+    cobyqa_max_evaluations: int = 60
+    cobyqa_radius_start: float = 0.1
+    cobyqa_radius_end: float = 1e-3
 
 
 @dataclass(frozen=True)

@@ -383,6 +383,15 @@ def _build(
     obj = ck.read(top.get("objective", {}), "objective", _T("objective"))
     limits = _limits(ck, top)
     solver = ck.read(top.get("solver", {}), "solver", _T("solver"))
+    if solver is not None:
+        raw_solver = top.get("solver", {})
+        ck.below(
+            "solver.cobyqa_radius_end",
+            raw_solver.get("cobyqa_radius_end", solver["cobyqa_radius_end"]),
+            solver["cobyqa_radius_end"],
+            solver["cobyqa_radius_start"],
+            "a radius < cobyqa_radius_start = {}",
+        )
     ver_table = top.get("verification", {})
     ver = ck.read(ver_table, "verification", _T("verification"))
     if ver is not None and scen is not None:

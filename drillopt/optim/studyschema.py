@@ -248,8 +248,34 @@ _SOLVER = Table(
         "scp_tol": _opt(
             "number", "0.0001", 1e-4, "the SCP step and improvement tolerance", **POSITIVE
         ),
+        "cobyqa_max_evaluations": _opt(
+            "integer",
+            "60",
+            60,
+            "the derivative-free solver's evaluation cap",
+            lower=1,
+            lower_open=False,
+        ),
+        "cobyqa_radius_start": _opt(
+            "number",
+            "0.1",
+            0.1,
+            "the derivative-free solver's initial trust-region radius in the scaled decisions",
+            lower=0.0,
+            upper=1.0,
+            upper_open=False,
+        ),
+        "cobyqa_radius_end": _opt(
+            "number",
+            "0.001",
+            1e-3,
+            "its final trust-region radius (below the initial one)",
+            lower=0.0,
+            upper=1.0,
+            upper_open=False,
+        ),
     },
-    'The two solvers (docs/optimization.md "Solvers").',
+    'The solvers (docs/optimization.md "Solvers").',
     required=False,
 )
 

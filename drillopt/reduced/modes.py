@@ -213,7 +213,17 @@ def select_modes(modes: ModeSet, basis: Basis) -> np.ndarray:
                 f"basis.{t}: got {n}, expected at most {len(idx)} (the {t} modes this mesh has)"
             )
         picked.extend(idx[:n])
-    return np.array(sorted(picked, key=lambda i: (modes.frequencies_hz[i], i)), dtype=int)
+    # rigid modes first, torsional then axial (the order the stored references have): their
+    # frequencies are round-off (~1e-8 Hz), so ordering them by frequency made the basis'
+    # column order depend on the LAPACK build
+    rank = {"torsional": 0, "axial": 1, "lateral": 2}
+
+    def key(i: int):
+        if modes.types[i] == "rigid":
+            return (0, rank[modes.directions[i]], 0.0, i)
+        return (1, 0, modes.frequencies_hz[i], i)
+
+    return np.array(sorted(picked, key=key), dtype=int)
 
 
 @dataclass(frozen=True)
@@ -290,6 +300,36 @@ class ReducedModel:
         )
 
 
+#: the shift sigma of (K + sigma M) psi = e_top, in (rad/s)^2: it makes the free string's
+#: stiffness invertible; psi's rigid part is removed afterwards, so its value only scales psi
+ATTACHMENT_SHIFT = 1e-2
+
+
+def top_attachment(fe: FEModel, phi: np.ndarray, bit_force: float, inlet_velocity: float):
+    """The top-torque attachment vector of a basis (docs/model.md section 11).
+
+    A free-interface modal basis represents a torque applied at the top through modes whose
+    shapes all have zero twist rate there, so a truncated basis misses the string's residual
+    compliance at the top (of the order of 2 L / (pi^2 n_t) of pipe for n_t torsional modes)
+    and a controlled top drive sees a stiffer string (its reflection coefficient is off by
+    several per cent at 1-2 Hz with 80 modes on 8 km). The classical remedy (Craig and Chang's
+    residual flexibility, an attachment mode) adds the static response psi to a unit torque at
+    the top: (K + sigma M) psi = e_top, then made M-orthogonal to every column of ``phi`` and
+    M-normalised. Since K phi_i = w_i^2 M phi_i for the modes, psi is K-orthogonal to them too:
+    the reduced mass stays the identity and the reduced stiffness keeps the modes' block.
+    """
+    K, M = system_matrices(fe, bit_force, inlet_velocity)
+    e = np.zeros(K.shape[0])
+    e[fe.mesh.dof(0, DOF.TX)] = 1.0
+    psi = spla.splu((K + ATTACHMENT_SHIFT * M).tocsc()).solve(e)
+    for _ in range(2):  # Gram-Schmidt in the M inner product, twice for round-off
+        psi = psi - phi @ (phi.T @ (M @ psi))
+    norm = float(np.sqrt(psi @ (M @ psi)))
+    if not norm > 0:
+        raise ValueError("basis.top_attachment: the top's static response lies in the basis")
+    return psi / norm
+
+
 def reduce(
     fe: FEModel,
     bit_force: float | None = None,
@@ -330,6 +370,16 @@ def reduce(
         )
     sel = select_modes(modes, basis)
     phi = modes.shapes[:, sel]
+    freqs, shares = modes.frequencies_hz[sel], modes.shares[sel]
+    types = tuple(modes.types[i] for i in sel)
+    directions = tuple(modes.directions[i] for i in sel)
+    if basis.top_attachment:
+        psi = top_attachment(fe, phi, f_c, u_ref)
+        phi = np.column_stack([phi, psi])
+        Kr, Mr = system_matrices(fe, f_c, u_ref)
+        freqs = np.append(freqs, np.sqrt(max(psi @ (Kr @ psi), 0.0)) / (2 * np.pi))
+        shares = np.vstack([shares, energy_shares(fe, Mr, psi[:, None])])
+        types, directions = (*types, "attachment"), (*directions, "torsional")
 
     def proj(A: sp.spmatrix) -> np.ndarray:
         return phi.T @ (A @ phi)
@@ -342,8 +392,6 @@ def reduce(
     Cf0 = fe.fluid_damping(fl0)
     Cf1 = fe.fluid_damping(fl1) - Cf0
     mesh = fe.mesh
-    types = tuple(modes.types[i] for i in sel)
-    directions = tuple(modes.directions[i] for i in sel)
     rows = {
         "bit_axial": phi[mesh.dof(-1, DOF.U)],
         "bit_torsion": phi[mesh.dof(-1, DOF.TX)],
@@ -352,17 +400,17 @@ def reduce(
         "lateral_v": phi[mesh.dofs(DOF.V)],
         "lateral_w": phi[mesh.dofs(DOF.W)],
     }
-    c_rigid = np.zeros(len(sel))
+    c_rigid = np.zeros(phi.shape[1])
     for j, (t, d) in enumerate(zip(types, directions, strict=True)):
         if t == "rigid" and d == "axial":
             c_rigid[j] = case.damping.rigid_axial * rows["bit_axial"][j] ** 2
         elif t == "rigid" and d == "torsional":
             c_rigid[j] = case.damping.rigid_torsional * rows["bit_torsion"][j] ** 2
     return ReducedModel(
-        frequencies_hz=modes.frequencies_hz[sel],
+        frequencies_hz=freqs,
         types=types,
         directions=directions,
-        shares=modes.shares[sel],
+        shares=shares,
         phi=phi,
         reference_bit_force=f_c,
         reference_inlet_velocity=u_ref,
@@ -390,7 +438,11 @@ def basis_frequency_error(
     elastic frequencies compared with those of the same modes (same type and rank) of a new
     full solve (docs/model.md section 7). Rigid modes are left out. Returns |f_r - f| / f per mode.
     """
-    lam = sla.eigh(reduced.stiffness(bit_force, inlet_velocity), reduced.mass, eigvals_only=True)
+    keep_modes = [i for i, t in enumerate(reduced.types) if t != "attachment"]
+    ix = np.ix_(keep_modes, keep_modes)
+    lam = sla.eigh(
+        reduced.stiffness(bit_force, inlet_velocity)[ix], reduced.mass[ix], eigvals_only=True
+    )
     f_red = np.sqrt(np.maximum(lam, 0)) / (2 * np.pi)
     basis = Basis(
         axial=sum(t == "axial" for t in reduced.types),
