@@ -299,3 +299,23 @@ def test_cli_progress_line_ended_on_ctrl_c(capsys, monkeypatch):
     cap = capsys.readouterr()
     assert cap.out == ""
     assert cap.err.endswith("\n") and "0.250/1.000 s" in _records(cap.err)[-1], cap.err
+
+
+def test_top_drive_option_and_json(capsys):
+    """``--top-drive soft``: the controlled top drive's tuning, the MSE and the top drive's
+    maxima in the report; the ideal one's report says so (docs/model.md section 11)."""
+    soft = _json(capsys, [*SHORT, "--top-drive", "soft"])
+    assert soft["top_drive"]["model"] == "controlled" and soft["top_drive"]["tuning"] == "soft"
+    assert soft["top_drive"]["k_p_n_m_s_per_rad"] > 0 and soft["top_drive"]["k_i_n_m_per_rad"] > 0
+    ideal = _json(capsys, SHORT)
+    assert ideal["top_drive"] == {"model": "ideal"}
+    for out in (soft, ideal):
+        assert 0 < out["max_top_drive_torque_n_m"] < out["rated_torque_n_m"]
+        assert 0 < out["max_top_drive_power_w"] < out["rated_power_w"]
+        assert 1e7 < out["mean_mse_pa"] < 1e10  # of the order of the rock's strength
+    # the ideal top drive turns at Omega exactly, the soft one yields to the string
+    omega = ideal["rotary_speed_rad_per_s"]
+    assert ideal["max_top_drive_power_w"] == pytest.approx(
+        ideal["max_top_drive_torque_n_m"] * omega, rel=1e-9
+    )
+    assert soft["stick_slip_severity"] != ideal["stick_slip_severity"]
