@@ -84,6 +84,10 @@ def test_parse_quantity_field_units_of_the_brief() -> None:
     assert parse_quantity("9 in", "m", "x") == pytest.approx(0.2286, rel=1e-12)
     assert parse_quantity("220 klbf", "N", "x") == pytest.approx(978.6e3, rel=1e-4)
     assert parse_quantity("500 gpm", "m^3/s", "x") == pytest.approx(0.0315451, rel=1e-6)
+    # the oilfield ton of hook loads (2000 lbf) and the metric tonne-force
+    assert parse_quantity("500 tonf", "N", "x") == pytest.approx(500 * 2000 * LBF, rel=1e-12)
+    assert parse_quantity("100 tf", "N", "x") == pytest.approx(100 * 9806.65, rel=1e-12)
+    assert parse_quantity("37.5 kft*lbf", "N*m", "x") == pytest.approx(50.84e3, rel=1e-3)
 
 
 @pytest.mark.parametrize(

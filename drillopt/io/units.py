@@ -25,6 +25,10 @@ ureg = pint.UnitRegistry()
 ureg.define("gpm = gallon / minute")
 ureg.define("rev = revolution")
 ureg.define("ppg = pound / gallon")
+# hook loads and rig capacities: the oilfield "ton" is the short ton-force (2000 lbf); the metric
+# tonne-force is "tf"
+ureg.define("tonf = short_ton_force")
+ureg.define("tf = metric_ton_force")
 
 Quantity = ureg.Quantity
 
@@ -63,7 +67,7 @@ _DESCRIPTIONS: dict[str, tuple[str, str]] = {
 _COMMON_UNITS = (
     "m", "mm", "cm", "km", "in", "ft", "N", "kN", "MN", "lbf", "klbf", "kip", "Pa", "kPa",
     "MPa", "GPa", "psi", "bar", "kg", "g", "lb", "s", "min", "h", "rpm", "rad", "rev", "deg",
-    "gpm", "L", "gallon", "ppg",
+    "gpm", "L", "gallon", "ppg", "tonf", "tf",
 )  # fmt: skip
 
 _NUMBER_THEN_UNIT = re.compile(
