@@ -319,3 +319,17 @@ def test_top_drive_option_and_json(capsys):
         ideal["max_top_drive_torque_n_m"] * omega, rel=1e-9
     )
     assert soft["stick_slip_severity"] != ideal["stick_slip_severity"]
+
+
+def test_bit_force_above_the_critical_is_refused_before_any_work(capsys, monkeypatch):
+    """``--wob 300kN`` (2.9 f_c,cr) is refused like the case file refuses it, with the limit at
+    the requested flow in the message, before the kernel is compiled (issue: it ran silently)."""
+
+    def no_compile(*args, **kwargs):
+        raise AssertionError("compiled before the setpoint was checked")
+
+    monkeypatch.setattr(sim.Simulator, "engine", no_compile)
+    assert main(["simulate", "--wob", "300kN", *SHORT]) == 2
+    err = capsys.readouterr().err
+    assert "bit_force: got 300 kN, expected less than the critical bit force" in err
+    assert "f_c,cr = 103.186 kN at inlet velocity 1.5 m/s" in err

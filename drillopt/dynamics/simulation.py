@@ -61,6 +61,8 @@ class Simulator:
     stop_on_nonconvergence: bool = True
     #: the engines of :meth:`run`, by their series
     engines: dict = field(default_factory=dict, repr=False)
+    #: f_c,cr by inlet velocity (:meth:`critical_bit_force`)
+    critical: dict = field(default_factory=dict, repr=False)
 
     def parameters(
         self,
@@ -72,7 +74,15 @@ class Simulator:
         k_i: float | None = None,
     ) -> np.ndarray:
         """p (:data:`~drillopt.dynamics.system.PARAMETERS`): (f_c, U_in, Omega, W_0 - w_0) and
-        the top drive's gains (k_p, k_i), defaults from the case and its top drive."""
+        the top drive's gains (k_p, k_i), defaults from the case and its top drive.
+
+        Raises
+        ------
+        ValueError
+            For a non-finite value, a negative bit force, flow or gain, gains for an ideal top
+            drive, a bit force at or above f_c,cr at the flow (the case file refuses it too), or
+            a negative hook load; the message names the field, the value and the bound.
+        """
         op, fl = self.case.operating_point, self.case.fluid
         g_p, g_i = self.system.gains
         p = np.array(
@@ -102,6 +112,13 @@ class Simulator:
         for nm, val in (("k_p", p[4]), ("k_i", p[5])):
             if val < 0:
                 raise ValueError(f"{nm}: got {val!r}, expected a gain >= 0")
+        f_cr = self.critical_bit_force(float(p[1]))
+        if p[0] >= f_cr:
+            raise ValueError(
+                f"bit_force: got {p[0] / 1e3:.6g} kN, expected less than the critical bit force "
+                f"f_c,cr = {f_cr / 1e3:.6g} kN at inlet velocity {p[1]:.4g} m/s (docs/model.md "
+                "section 5): the string buckles there and the reduced model does not hold"
+            )
         w2 = self.system.hook_load_max
         if p[0] - p[3] > w2:
             raise ValueError(
@@ -109,6 +126,18 @@ class Simulator:
                 f"hook load w_2 - f_c + deviation >= 0 (w_2 = {w2:g} N)"
             )
         return p
+
+    def critical_bit_force(self, inlet_velocity: float) -> float:
+        """f_c,cr (N) of the case's string at an inlet velocity (m/s): one eigen-solve of the
+        prestressed string (docs/model.md section 5), kept per velocity."""
+        if inlet_velocity not in self.critical:
+            from drillopt.fe.fluid import fluid_state
+            from drillopt.reduced.prestress import critical_bit_force
+
+            fe = self.model.fe
+            fluid = fluid_state(self.case, fe.mesh, float(inlet_velocity))
+            self.critical[inlet_velocity] = float(critical_bit_force(fe, fluid))
+        return self.critical[inlet_velocity]
 
     def engine(self, keep_states: bool = False) -> Engine:
         """The batch-of-one engine of :meth:`run` (built and compiled on first use)."""
@@ -356,9 +385,11 @@ def simulate(
         On divergence (or non-convergence, unless allowed); its ``result`` holds the steps
         computed before, with the build time.
     """
-    sim = simulator(case, options, model, compiler)
+    # the setpoint is checked (f_c,cr at the flow, ...) before the kernel is compiled
+    sim = simulator(case, options, model, compiler, compile_rollout=False)
     sim.stop_on_nonconvergence = stop_on_nonconvergence
     p = sim.parameters(bit_force, rotary_speed, inlet_velocity, hook_load_deviation, k_p, k_i)
+    sim.build_time_s += sim.engine(keep_states).build_time_s
     try:
         res = sim.run(p, progress=progress, keep_states=keep_states)
     except SimulationError as err:
@@ -366,7 +397,7 @@ def simulate(
             err.result.attrs["build_time_s"] = sim.build_time_s
         raise
     res.attrs["build_time_s"] = sim.build_time_s
-    res.attrs["compile_time_s"] = sim.engine().compile_time_s + sim.setup.compile_time_s
+    res.attrs["compile_time_s"] = sim.engine(keep_states).compile_time_s + sim.setup.compile_time_s
     return res
 
 
