@@ -12,6 +12,7 @@ nav:
   - Tutorials:
       - One run: tutorials/run.md
       - A Monte Carlo study: tutorials/montecarlo.md
+      - An operating map: tutorials/map.md
       - A robust study: tutorials/robust.md
   - Reference:
       - Case file: reference/case-file.md

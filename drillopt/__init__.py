@@ -12,7 +12,8 @@ The stages are subpackages, each importing only from the ones before it: :mod:`d
 (case data, case files, units), :mod:`drillopt.fe` (finite elements), :mod:`drillopt.reduced`
 (prestress, modes, reduced model), :mod:`drillopt.dynamics` (the CasADi Newmark rollout and its
 results), :mod:`drillopt.uq` (the random hook load, Monte Carlo), :mod:`drillopt.optim` (robust
-setpoints) and :mod:`drillopt.cli` (the ``drillopt`` command). Names are loaded on first use, so
+setpoints), :mod:`drillopt.maps` (WOB x rpm operating maps) and :mod:`drillopt.cli` (the
+``drillopt`` command). Names are loaded on first use, so
 ``import drillopt`` stays light (Monte Carlo worker processes import it too).
 """
 
@@ -27,6 +28,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "compare",
             "load_case",
             "load_study",
+            "map",
             "modes",
             "montecarlo",
             "optimize",
@@ -43,6 +45,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
         "uq.laws": ["HookLoadBeta"],
         "uq.study": ["MonteCarloStudy"],
         "uq.result": ["MonteCarloResult"],
+        "maps.result": ["MapResult"],
         "optim.study": ["Study", "StudyError"],
         "optim.studyfile": ["save_study"],
     },

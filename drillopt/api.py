@@ -6,6 +6,7 @@
     summary = do.modes(case)                       # modes, weights, hook load, f_c,cr
     res = do.simulate(case, wob="100 kN", rpm=120)  # a Result (time series, metrics)
     mc = do.montecarlo(case, samples=64, sigma="5 kN", seed=1)
+    grid = do.map(case, wob="60 kN:100 kN:5", rpm="60:180:7")  # a MapResult (per-cell metrics)
     study = do.load_study("studies/robust_vs_nominal.toml")
     sol = do.optimize(study)                       # robust; nominal=True for W_0 = w_0
     table = do.compare(study)
@@ -19,7 +20,7 @@ Everything is converted to SI once, here; the stages below work in SI only.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from drillopt.io.case import Case
@@ -36,6 +37,7 @@ from drillopt.io.inputs import window as read_window
 
 if TYPE_CHECKING:  # the stages are imported on use: ``import drillopt`` stays light
     from drillopt.dynamics.results import Result
+    from drillopt.maps.result import MapResult
     from drillopt.optim.ipopt import SolveResult
     from drillopt.optim.study import Study
     from drillopt.reduced.model import ModelSummary
@@ -130,6 +132,7 @@ def simulate(
     start: str | None = None,
     nonlinear: bool | None = None,
     kinematics: str | None = None,
+    top_drive: str | None = None,
     compile: bool = True,
     allow_unconverged: bool = False,
     progress: Callable[[float, float], None] | None = None,
@@ -160,6 +163,8 @@ def simulate(
         The full nonlinear forces f_ke, f_se (default: the case's ``[model]`` table).
     kinematics : {"consistent", "seed"}, optional
         Their kinematics (default: the case's).
+    top_drive : {"ideal", "soft", "stiff"}, optional
+        The top drive (default: the case's ``[top_drive]``; docs/model.md section 11).
     compile : bool
         Compile to C (cached); False: CasADi's virtual machine.
     allow_unconverged : bool
@@ -191,6 +196,7 @@ def simulate(
             start=start,
             nonlinear=nonlinear,
             kinematics=kinematics,
+            top_drive=top_drive,
         ),
         bit_force=bit_force(c, wob, hook_load),
         rotary_speed=None if rpm is None else rotary_speed(rpm),
@@ -217,6 +223,7 @@ def montecarlo(
     method: str | None = None,
     nonlinear: bool | None = None,
     kinematics: str | None = None,
+    top_drive: str | None = None,
     window: tuple[QuantityLike, QuantityLike] | None = None,
     batch: int = 16,
     save_every: int = 1,
@@ -246,7 +253,7 @@ def montecarlo(
         ``"delta=0.005"``, or N.
     seed : int
         Study seed, stored with the results.
-    wob, hook_load, rpm, flow, t_end, dt, method, nonlinear, kinematics
+    wob, hook_load, rpm, flow, t_end, dt, method, nonlinear, kinematics, top_drive
         As in :func:`simulate`.
     window : (quantity, quantity), optional
         Window of the metrics and dispersions (default: the whole run).
@@ -285,7 +292,12 @@ def montecarlo(
         samples=samples,
         seed=seed,
         options=_options(
-            t_end=t_end, dt=dt, method=method, nonlinear=nonlinear, kinematics=kinematics
+            t_end=t_end,
+            dt=dt,
+            method=method,
+            nonlinear=nonlinear,
+            kinematics=kinematics,
+            top_drive=top_drive,
         ),
         bit_force=f_c,
         rotary_speed=None if rpm is None else rotary_speed(rpm),
@@ -295,6 +307,121 @@ def montecarlo(
         window=None if window is None else read_window(window),
     )
     return run_montecarlo(
+        study,
+        store,
+        executor=executor,
+        workers=workers,
+        scheduler=scheduler,
+        resume=resume,
+        compiler="auto" if compile else None,
+        progress=progress,
+    )
+
+
+def map(  # the verb's name (``drillopt map``); this module does not use the builtin
+    case: str | os.PathLike[str] | Case = "ritto2009",
+    *,
+    wob: str | QuantityLike | Sequence[QuantityLike],
+    rpm: str | QuantityLike | Sequence[QuantityLike],
+    refine: int = 1,
+    flow: QuantityLike | None = None,
+    t_end: QuantityLike | None = None,
+    dt: QuantityLike | None = None,
+    window: tuple[QuantityLike, QuantityLike] | None = None,
+    start: str | None = None,
+    method: str | None = None,
+    nonlinear: bool | None = None,
+    kinematics: str | None = None,
+    top_drive: str | None = None,
+    sigma: QuantityLike | None = None,
+    samples: int = 0,
+    seed: int = 0,
+    batch: int | None = None,
+    store: str | os.PathLike[str] | None = None,
+    resume: bool = False,
+    executor: str = "processes",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    compile: bool = True,
+    progress: Callable[[int, int, float], None] | None = None,
+) -> MapResult:
+    """The driller's operating map over a WOB x rpm grid (``drillopt map``).
+
+    Every cell is run at its nominal hook load (the run of :func:`simulate` at that setpoint,
+    bit for bit) and, with ``sigma`` and ``samples``, at random hook loads: realisation k of
+    every cell draws from ``SeedSequence(seed, spawn_key=(k,))``, as :func:`montecarlo` does.
+    Every bit force must be below f_c,cr at the flow (docs/model.md section 5), checked before
+    any run.
+
+    Parameters
+    ----------
+    case : str, path or Case
+        The case (see :func:`load_case`).
+    wob, rpm : str or sequence
+        The axes: ranges ``"A:B:N"`` (``"60 kN:100 kN:5"``, ``"60:180:7"`` in rpm), one value,
+        or a sequence of values (:func:`drillopt.maps.grid.parse_range`).
+    refine : int
+        Multiply every section's element count by this factor.
+    flow, t_end, dt, start, method, nonlinear, kinematics, top_drive
+        As in :func:`simulate`.
+    window : (quantity, quantity), optional
+        Window of the metrics (default: the whole run).
+    sigma : quantity, optional
+        Standard deviation of the hook load, a force (``"5 kN"``); with ``samples``.
+    samples : int
+        Random hook loads per cell.
+    seed : int
+        Seed of the draws, stored with the results.
+    batch : int, optional
+        Runs per batch (default: a WOB row, or equal parts of at most 32); the numbers do not
+        depend on it.
+    store : path, optional
+        Zarr directory the results stream to (default: in memory).
+    resume : bool
+        Continue the map held by ``store``.
+    executor : {"serial", "processes", "dask"}
+        Where the batches run.
+    workers : int, optional
+        Worker processes (default: one per core).
+    scheduler : str, optional
+        Dask scheduler address (implies ``executor="dask"``).
+    compile : bool
+        Compile to C (cached); False: CasADi's virtual machine.
+    progress : callable, optional
+        Called with (runs stored, runs of the map, elapsed seconds) after each batch.
+
+    Returns
+    -------
+    MapResult
+        Plain data: ``.cells()``, ``.summary()`` (the JSON of ``drillopt map --json``),
+        ``.plot(directory)``, ``.save(path)``.
+    """
+    from drillopt.maps.grid import rpm_values, sigma_force, wob_values
+    from drillopt.maps.run import run_map
+    from drillopt.maps.study import MapStudy
+
+    c = load_case(case, refine=refine)
+    study = MapStudy(
+        c,
+        wob_values(wob, "wob"),
+        rpm_values(rpm, "rpm"),
+        _options(
+            t_end=t_end,
+            dt=dt,
+            method=method,
+            start=start,
+            nonlinear=nonlinear,
+            kinematics=kinematics,
+            top_drive=top_drive,
+        ),
+        inlet_velocity=None if flow is None else inlet_velocity(flow, c),
+        window=None if window is None else read_window(window),
+        sigma=None if sigma is None else sigma_force(sigma, "sigma"),
+        samples=samples,
+        seed=seed,
+        batch=batch,
+    )
+    return run_map(
         study,
         store,
         executor=executor,
@@ -335,7 +462,7 @@ def optimize(
         The study (see :func:`load_study`).
     nominal : bool
         W_0 = w_0 exactly (True), or the Beta hook load (False, the default).
-    solver : {"ipopt", "scp"}
+    solver : {"ipopt", "scp", "cobyqa"}
         Ipopt through CasADi, or sequential convex programming with cvxpy.
     compile : bool
         Compile to C (cached); False: CasADi's virtual machine.
@@ -380,7 +507,7 @@ def compare(
     ----------
     study : str, path or Study
         The study (see :func:`load_study`).
-    solver : {"ipopt", "scp"}
+    solver : {"ipopt", "scp", "cobyqa"}
         The solver of both problems.
     workers : int, optional
         Worker processes of the Monte Carlo sets (default one per core) and, when more than
@@ -415,6 +542,7 @@ __all__ = [
     "compare",
     "load_case",
     "load_study",
+    "map",
     "modes",
     "montecarlo",
     "optimize",

@@ -294,11 +294,13 @@ def test_cli_progress_line_ended_on_ctrl_c(capsys, monkeypatch):
 
     monkeypatch.setattr(common, "PROGRESS_DELAY_S", 0.0)
     monkeypatch.setattr(sim.Simulator, "run", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        main(["simulate", "--t-end", "1", "--no-compile"])
+    # main turns the interrupt into exit status 130 and one line, after the progress line
+    assert main(["simulate", "--t-end", "1", "--no-compile"]) == 130
     cap = capsys.readouterr()
     assert cap.out == ""
-    assert cap.err.endswith("\n") and "0.250/1.000 s" in _records(cap.err)[-1], cap.err
+    lines = cap.err.rstrip("\n").split("\n")
+    assert lines[-1] == "drillopt simulate: interrupted by SIGINT", cap.err
+    assert "0.250/1.000 s" in _records("\n".join(lines[:-1]) + "\n")[-1], cap.err
 
 
 def test_top_drive_option_and_json(capsys):

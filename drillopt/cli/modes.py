@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from drillopt.cli.common import load_case_arg
+from drillopt.cli.common import load_case_arg, print_output
 
 
 def cmd_modes(args: argparse.Namespace) -> int:
@@ -16,7 +16,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
     case = load_case_arg(args.case, args.refine)
     summary = modes(case, euler_bernoulli=args.euler_bernoulli, plot=args.plot)
     if args.json:
-        print(json.dumps(summary.to_dict(), indent=2))
+        print_output(json.dumps(summary.to_dict(), indent=2))
         return 0
 
     def kn(v: float) -> str:
@@ -49,7 +49,7 @@ def cmd_modes(args: argparse.Namespace) -> int:
     ]
     if args.plot:
         out.append(f"plot written to {args.plot}")
-    print("\n".join(out))
+    print_output("\n".join(out))
     return 0
 
 

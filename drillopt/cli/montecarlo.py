@@ -13,6 +13,7 @@ from drillopt.cli.common import (
     add_model_arguments,
     add_setpoint_arguments,
     load_case_arg,
+    print_output,
     progress,
 )
 from drillopt.io import inputs
@@ -27,6 +28,9 @@ examples:
 Realisation k draws its hook load with SeedSequence(seed, spawn_key=(k,)): the same seed gives
 the same numbers whatever --workers or --scheduler. Batches stream to --store as they finish;
 after Ctrl-C or a killed process, the same command with --resume computes only what is missing.
+SIGINT (Ctrl-C) and SIGTERM stop the study in order: the finished batches are kept, the worker
+processes end with it, and the exit status is 130 (SIGINT) or 143 (SIGTERM). A closed stdout
+(drillopt montecarlo ... --json | head) ends quietly with exit status 141.
 """
 
 
@@ -96,7 +100,27 @@ def text_report(r: dict) -> str:
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> int:
-    """Run ``drillopt montecarlo``; the exit status (0, 2 on bad input, 130 on Ctrl-C)."""
+    """Run ``drillopt montecarlo``; the exit status: 0, 2 on bad input, 130 on SIGINT (Ctrl-C,
+    to the process group or to this process alone), 143 on SIGTERM.
+
+    A stop signal stops the study in order (:mod:`drillopt.uq.executors`): the finished batches
+    stay in the store, the workers (and the resource tracker of multiprocessing) end with this
+    process, and one line on stderr says how many realisations are stored.
+    """
+    from drillopt.uq.executors import interrupt_status, signal_name, stop_on_signals
+
+    with stop_on_signals(stop_tracker=True):
+        try:
+            return _montecarlo(args)
+        except KeyboardInterrupt as err:  # before the study started or after it ended
+            print(
+                f"drillopt montecarlo: interrupted by {signal_name(getattr(err, 'signum', 2))}",
+                file=sys.stderr,
+            )
+            return interrupt_status(err)
+
+
+def _montecarlo(args: argparse.Namespace) -> int:
     from drillopt.dynamics.system import DynamicsOptions
     from drillopt.io.units import UnitError
 
@@ -119,8 +143,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
         method=args.method,
         nonlinear=args.nonlinear,
         kinematics=args.kinematics,
+        top_drive=args.top_drive,
     )
 
+    from drillopt.uq.executors import WorkerLost, interrupt_status
     from drillopt.uq.montecarlo import MonteCarloStudy, StudyInterrupted, run_montecarlo
 
     try:
@@ -184,7 +210,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             )
     except StudyInterrupted as err:
         print(f"drillopt montecarlo: {err}", file=sys.stderr)
-        return 130
+        return interrupt_status(err)
+    except WorkerLost as err:
+        print(f"drillopt montecarlo: error: {err}", file=sys.stderr)
+        return 1
     except FileExistsError as err:
         print(f"drillopt montecarlo: error: {err}", file=sys.stderr)
         return 2
@@ -198,11 +227,11 @@ def cmd_montecarlo(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     if args.json:
-        print(json.dumps(json_clean(report), indent=2, allow_nan=False))
+        print_output(json.dumps(json_clean(report), indent=2, allow_nan=False))
     else:
-        print(text_report(report))
-        if args.plot_dir:
-            print(f"figures written to {args.plot_dir}")
+        print_output(
+            text_report(report) + (f"\nfigures written to {args.plot_dir}" if args.plot_dir else "")
+        )
     return 0
 
 

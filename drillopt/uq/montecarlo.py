@@ -26,12 +26,20 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import signal
 import time
 from collections.abc import Callable
 
 import numpy as np
 
-from drillopt.uq.executors import EXECUTORS, run_dask, run_processes, run_serial
+from drillopt.uq.executors import (
+    EXECUTORS,
+    run_dask,
+    run_processes,
+    run_serial,
+    signal_name,
+    stop_on_signals,
+)
 from drillopt.uq.result import MonteCarloResult
 from drillopt.uq.scenarios import ScenarioBatch
 from drillopt.uq.store import open_store, write_batch
@@ -82,7 +90,9 @@ def run_montecarlo(
     Raises
     ------
     StudyInterrupted
-        On Ctrl-C; what was finished is in the store.
+        On Ctrl-C, or SIGINT or SIGTERM to this process (the executors stop their workers,
+        :mod:`drillopt.uq.executors`); what was finished is in the store. Its ``signum`` is the
+        signal (SIGINT for Ctrl-C).
     """
     if scheduler is not None:
         executor = "dask"
@@ -128,21 +138,26 @@ def run_montecarlo(
 
     jobs = [(b, deviations[study.batch_indices(b)]) for b in todo]
     try:
-        if not jobs:
-            pass
-        elif executor == "serial":
-            run_serial(rt, jobs, finished)
-        elif executor == "processes":
-            run_processes(rt, jobs, workers, finished)
-        else:
-            run_dask(rt, jobs, workers, scheduler, finished)
-    except KeyboardInterrupt:
+        with stop_on_signals():
+            if not jobs:
+                pass
+            elif executor == "serial":
+                run_serial(rt, jobs, finished)
+            elif executor == "processes":
+                run_processes(rt, jobs, workers, finished)
+            else:
+                run_dask(rt, jobs, workers, scheduler, finished)
+    except KeyboardInterrupt as err:
+        # Ctrl-C, or SIGINT/SIGTERM turned into executors.Interrupted (which knows its signal)
+        signum = int(getattr(err, "signum", signal.SIGINT))
         raise StudyInterrupted(
-            f"interrupted: {state['done']} of {study.samples} realisations are stored"
+            f"interrupted by {signal_name(signum)}: {state['done']} of {study.samples} "
+            "realisations are stored"
             + (f" in {str(store)!r}; run again with resume=True (--resume)" if store else ""),
             state["done"],
             study.samples,
             None if store is None else str(store),
+            signum=signum,  # the exit status of a verb: 128 + signum
         ) from None
     group.attrs.update({"last_wall_time_s": time.perf_counter() - t0})
     return MonteCarloResult(group, path=None if store is None else str(store))

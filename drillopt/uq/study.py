@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import signal
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,11 +29,35 @@ STORE_VERSION = 1
 
 
 class StudyInterrupted(RuntimeError):
-    """A study stopped before its end (Ctrl-C); the store keeps every finished batch."""
+    """A study stopped before its end (Ctrl-C, SIGINT or SIGTERM); the store keeps every
+    finished batch.
 
-    def __init__(self, message: str, done: int, total: int, store: str | None) -> None:
+    Parameters
+    ----------
+    message : str
+        What happened and what is stored (one line).
+    done, total : int
+        Runs stored, and runs of the study.
+    store : str or None
+        The store's path (None: in memory).
+    signum : int, optional
+        The signal that stopped the study (``signal.SIGINT`` for Ctrl-C and a plain
+        KeyboardInterrupt, the default when None); a verb exits with 128 + ``signum``
+        (:func:`drillopt.uq.executors.interrupt_status`).
+    """
+
+    def __init__(
+        self,
+        message: str,
+        done: int,
+        total: int,
+        store: str | None,
+        *,
+        signum: int | None = None,
+    ) -> None:
         super().__init__(message)
         self.done, self.total, self.store = done, total, store
+        self.signum = int(signal.SIGINT if signum is None else signum)
 
 
 @dataclass(frozen=True)
