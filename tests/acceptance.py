@@ -28,6 +28,10 @@ gradients are forward sensitivities (the same derivative summed in another order
 first reference every other float agreed within 4e-12 relative, except the SCP solver's
 trust-region diagnostics, which are differences of nearly equal numbers (up to 1.9e-7 relative;
 the solutions within 1e-15): ``python tests/acceptance.py compare OLD NEW --rtol 4e-12``.
+The quick commands were taken again with the top drive of issue 12 (new keys of
+``simulate --json``: top_drive, rated_torque_n_m, rated_power_w, max_top_drive_power_w,
+mean_mse_pa; every other value within 1e-9 of the old reference, the round-off of another
+NumPy/SciPy build, which tests/test_acceptance.py tolerates).
 """
 
 from __future__ import annotations
