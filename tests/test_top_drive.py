@@ -184,10 +184,12 @@ def test_reflection_at_the_controlled_top_is_the_closed_form():
     assert exact.max() / exact.min() > 3  # the three points see different impedances
 
 
+@pytest.mark.slow
 def test_free_interface_modes_alone_miss_the_top_compliance():
     """Without the attachment vector the 60 free-free torsional modes of 8 km leave out the
     string's residual compliance at the top and the reflection is off by 8 % at 2 Hz (why
-    ``[basis] top_attachment`` exists; docs/model.md section 11)."""
+    ``[basis] top_attachment`` exists; docs/model.md section 11). In the slow tier: it documents
+    the basis, the quick tier checks the physics with the attachment."""
     measured, exact = _reflection(False, (2.0,))
     assert measured[0] / exact[0] - 1 > 0.05
 
