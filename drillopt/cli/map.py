@@ -238,11 +238,15 @@ def _map(args: argparse.Namespace) -> int:
         print(f"drillopt map: error: {err}", file=sys.stderr)
         return 2
     report = res.summary()
+    report["rated_torque_n_m"] = case.rig.rated_torque  # the case's [rig], for the reader
+    report["rated_power_w"] = case.rig.rated_power
     if args.plot_dir:
         from drillopt.io.atomic import ResultNotWritten
 
         try:
-            report["plots"] = [str(p) for p in res.plot(args.plot_dir)]
+            # the case's [rig] ratings drawn as contours on the top drive's maps
+            plots = res.plot(args.plot_dir, case.rig.rated_torque, case.rig.rated_power)
+            report["plots"] = [str(p) for p in plots]
         except OSError as err:  # the numbers are in the report (and the store) all the same
             raise ResultNotWritten(f"the heat maps could not be written ({err})", None) from err
     if args.json:
