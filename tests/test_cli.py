@@ -56,3 +56,12 @@ def test_console_script_runs():
     cmd = [exe] if exe else [sys.executable, "-m", "drillopt.cli"]
     res = subprocess.run(cmd + ["modes", "--json"], capture_output=True, text=True, check=True)
     assert json.loads(res.stdout)["case"] == "ritto2009"
+
+
+def test_version(capsys):
+    import drillopt
+
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"drillopt {drillopt.__version__}"

@@ -22,7 +22,10 @@ from drillopt.io.atomic import ResultNotWritten
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``drillopt`` console script."""
+    from drillopt import __version__
+
     p = argparse.ArgumentParser(prog="drillopt", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"drillopt {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     for verb in (modes, simulate, montecarlo, map, optimize, compare):
         verb.add_parser(sub)
