@@ -42,7 +42,7 @@ def solve_cobyqa(
     z_start,
     max_evaluations: int = 60,
     radius_start: float = 0.1,
-    radius_end: float = 1e-3,
+    radius_end: float = 1e-2,
     verbose: bool = False,
 ) -> SolveResult:
     """Solve the problem of ``form`` with COBYQA from values only (module docstring).

@@ -283,7 +283,7 @@ class SolverSettings:
     scp_tol: float
     cobyqa_max_evaluations: int = 60
     cobyqa_radius_start: float = 0.1
-    cobyqa_radius_end: float = 1e-3
+    cobyqa_radius_end: float = 1e-2
 
 
 @dataclass(frozen=True)

@@ -267,9 +267,10 @@ _SOLVER = Table(
         ),
         "cobyqa_radius_end": _opt(
             "number",
-            "0.001",
-            1e-3,
-            "its final trust-region radius (below the initial one)",
+            "0.01",
+            1e-2,
+            "its final trust-region radius (below the initial one; finer is below the noise "
+            "of a chaotic run's window means)",
             lower=0.0,
             upper=1.0,
             upper_open=False,
