@@ -283,7 +283,8 @@ def add_parser(sub: Any) -> None:
     s.add_argument(
         "--plot",
         metavar="FILE",
-        help="write a PNG of ROP, bit speed, torque-on-bit and force-on-bit against time",
+        help="write a PNG of ROP, bit and top-drive speed, torque- and weight-on-bit, the "
+        "top-drive torque and the MSE against time",
     )
     s.add_argument(
         "--json",

@@ -130,7 +130,8 @@ class Result:
         return stick_slip_metrics(self, window, stick_speed)
 
     def plot(self, path: str | os.PathLike, title: str = "") -> None:
-        """The seed's four panels (ROP, bit speed, torque-on-bit, force-on-bit vs time)."""
+        """The time series (ROP, bit and top-drive speed, torque- and weight-on-bit, the top
+        drive's torque, the MSE) as a PNG (:func:`drillopt.dynamics.plots.plot_time_series`)."""
         from drillopt.dynamics.plots import plot_time_series
 
         plot_time_series(self, path, title=title)
