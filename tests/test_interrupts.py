@@ -260,6 +260,13 @@ CASES = [
 ]
 
 
+#: In the slow tier too, for now: the studies take about 1.2 s on two workers, which is within the
+#: executors' 1 s grace for batches still finishing after a stop, so on a quiet or fast machine a
+#: study can finish before the signal stops it (measured: 3 of the 5 cases ended with status 0 in
+#: a fresh clone with empty caches, while all passed on the working machine); a default-tier
+#: version needs a study whose remaining work outlasts the grace without making the reference
+#: and the resumed runs slow.
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("verb", "executor", "signum", "to_group"),
     CASES,
