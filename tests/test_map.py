@@ -351,6 +351,7 @@ def test_the_api_verb(det):
     assert not missing
 
 
+@pytest.mark.slow  # three maps compiled: about 15 s cold
 def test_top_drive_option_reaches_the_cells_and_is_stored(det, tmp_path, capsys):
     """``--top-drive soft``: the cells are run with the controlled top drive (their metrics
     differ from the ideal one's, which is the nominal map's: the case's top drive is ideal), the

@@ -50,6 +50,7 @@ def _beta_two_point_rule(case, sigma: float) -> tuple[np.ndarray, np.ndarray]:
     return sigma * z, np.array([z[1], -z[0]]) / (z[1] - z[0])
 
 
+@pytest.mark.slow  # about 40 s cold; the Monte Carlo physics is in test_montecarlo
 def test_weight_on_hook_study_small(tmp_path, capsys, monkeypatch):
     """The study on 6 realisations of 1 s: its summary, diagnostics, quadrature and tables hold
     the numbers computed here from the stores (and, for the quadrature, from runs at the nodes

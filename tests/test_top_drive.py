@@ -258,6 +258,7 @@ def test_gain_derivatives_match_finite_differences(seed):
 
 
 # -- the controller's integral state ------------------------------------------------------------
+@pytest.mark.slow  # a kernel of its own (states kept): about 20 s cold
 def test_the_integral_state_is_the_top_angle(seed):
     """The trapezoid integral of Omega - (top speed) equals Omega t - (top angle) to round-off
     over 5 s of the stiff top drive: the average-acceleration rule integrates q from v by the
