@@ -1,6 +1,6 @@
 """Ideal, stiff and soft top drives at the seed point and on the driller's map.
 
-Run: ``python studies/soft_torque.py [--t-end 20] [--window 10 20] [--wob 60:120:7]
+Run: ``python studies/soft_torque.py [--t-end 20] [--window 10 20] [--wob 50:100:6]
 [--rpm 60:180:7] [--map-t-end 30] [--out-dir DIR] [--no-map]``
 
 1. The seed point (100 kN, 100 rpm, 1.5 m/s, the seed's start) with the three top drives of
@@ -126,7 +126,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=20.0, help="seed-point run length (s)")
     ap.add_argument("--window", type=float, nargs=2, default=(10.0, 20.0))
-    ap.add_argument("--wob", default="60 kN:120 kN:7", help="map bit forces A:B:N")
+    ap.add_argument("--wob", default="50 kN:100 kN:6", help="map bit forces A:B:N (below f_c,cr)")
     ap.add_argument("--rpm", default="60:180:7", help="map rotary speeds A:B:N (rpm)")
     ap.add_argument("--map-t-end", type=float, default=30.0, help="map run length (s)")
     ap.add_argument("--out-dir", default="out/soft_torque")
