@@ -196,7 +196,7 @@ class Simulator:
                 error = self._describe_nonconvergence(fail)
         end = run.steps.size if fail < 0 else fail
         series = {k: v[0, :end] for k, v in run.series.items()}
-        result = self._result(series, p, run.wall_time_s)
+        result = self._result(series, p, run.wall_time_s, self.engine(keep_states).backend)
         if error is not None:
             raise SimulationError(error, result)
         return result
@@ -241,7 +241,9 @@ class Simulator:
             f"setpoint p = {p.tolist()}"
         )
 
-    def _result(self, series: dict[str, np.ndarray], p: np.ndarray, wall: float) -> Result:
+    def _result(
+        self, series: dict[str, np.ndarray], p: np.ndarray, wall: float, backend: str
+    ) -> Result:
         rs = self.system
         n = rs.n
         t = np.arange(series["rop"].shape[0]) * rs.options.dt
@@ -276,7 +278,7 @@ class Simulator:
                 "rated_torque_n_m": self.case.rig.rated_torque,
                 "rated_power_w": rs.rated_power,
                 "options": dataclasses.asdict(rs.options),
-                "backend": self.rollout.backend,
+                "backend": backend,  # the engine that ran (not the default one, compiled)
                 "wall_time_s": wall,
                 "n_modes": n,
                 "n_elements": self.model.fe.mesh.n_elements,
