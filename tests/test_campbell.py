@@ -8,7 +8,10 @@
 - forward whirl above backward, and the spin moves them apart from the frequency at rest;
 - the gyroscopic matrix equals the Jacobian of the full nonlinear kinetic force at a rigid spin;
 - the JSON has the issue's keys; crossings are found where a line crosses a known curve;
-- the command line.
+- the command line; the API verb ``drillopt.campbell`` gives the command line's JSON and names
+  the argument of a bad input;
+- the unbalance response of the reduced model (``drillopt.simulate``) peaks at the diagram's 1x
+  crossing.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from drillopt.fe.mesh import DOF
 from drillopt.fe.nonlinear import nonlinear_data, nonlinear_functions
 from drillopt.io.casefile import load_case
 from drillopt.lateral import campbell, crossings, spinning_string, track_curves
-from drillopt.lateral.diagram import CriticalSpeed
+from drillopt.lateral.diagram import CampbellDiagram, CriticalSpeed
 from drillopt.reduced.modes import RIGID_FREQUENCY_HZ, compute_modes, reduce
 from drillopt.reduced.prestress import critical_bit_force
 from tests.test_fe_analytic import seed_like_case, timoshenko_ss_frequency, tube_case
@@ -441,3 +444,118 @@ def test_cli_setpoint(capsys):
     f_below = below["at_rest"]["held"][0]["frequency_hz"]
     f_seed = seed["at_rest"]["held"][0]["frequency_hz"]
     assert f_below > 1.5 * f_seed
+
+
+# -- the API verb -------------------------------------------------------------------------------
+def test_api_equals_the_command_line(small, tmp_path, capsys):
+    """``drillopt.campbell`` and ``drillopt campbell --json`` run the same function: the same
+    numbers, key for key (the small string saved as a case file); ``--units field`` gives the
+    same JSON (rpm and Hz in both systems) and its text prints the setpoint in field units."""
+    import drillopt as do
+    from drillopt.io.casefile import save_case
+
+    path = tmp_path / "small.toml"
+    save_case(small, path)
+    d = do.campbell(path, rpm="20:250:3", orders="1,3", wob="15 kN")
+    assert isinstance(d, CampbellDiagram)
+    api = json.loads(json.dumps(d.to_dict()))
+    argv = ["campbell", str(path), "--rpm", "20:250:3", "--orders", "1,3", "--wob", "15 kN"]
+    assert main([*argv, "--json"]) == 0
+    cli = json.loads(capsys.readouterr().out)
+    assert cli == api
+    assert set(api) >= {"rpm", "modes", "critical_speeds"} and api["critical_speeds"]
+    assert api["rpm"] == [20.0, 135.0, 250.0] and d.bit_force_n == 15e3
+    assert main([*argv, "--json", "--units", "field"]) == 0
+    assert json.loads(capsys.readouterr().out) == api
+    # a sequence of speeds and orders, and the units the other verbs read, give the same
+    same = do.campbell(do.load_case(path), rpm=["20 rpm", 135, 250], orders=[1, 3], wob=15e3)
+    assert same == d
+    assert main([*argv, "--units", "field"]) == 0
+    text = capsys.readouterr().out
+    assert "bit force 3.372 klbf, inlet velocity 4.92 ft/s" in text
+    assert main(argv) == 0
+    assert "bit force 15 kN, inlet velocity 1.5 m/s" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"rpm": "-5:20:5"}, r"^rpm: got '-5\.0', expected a rotary speed >= 0"),
+        ({"rpm": [-1.0, 5.0]}, r"^rpm: got -1\.0, expected a rotary speed >= 0"),
+        ({"rpm": []}, r"^rpm: got an empty list, expected at least one value"),
+        ({"rpm": "0:100:0"}, r"^rpm: got '0:100:0', expected the number of values N .* >= 1"),
+        ({"rpm": [10, 5]}, r"^rpm: got \[10, 5\], expected increasing values"),
+        ({"orders": 0}, r"^orders: got 0, expected distinct integers >= 1"),
+        ({"orders": (1, 1)}, r"^orders: got \(1, 1\), expected distinct integers >= 1"),
+        ({"orders": "1,x"}, r"^orders: got '1,x', expected distinct integers >= 1"),
+        ({"top": "loose"}, r"^top: got 'loose', expected one of 'held', 'free'"),
+        ({"max_frequency": -1}, r"^max_frequency: got -1, expected a frequency > 0 in Hz"),
+        ({"rpm": 0}, r"^max_frequency: required when every rotary speed \(rpm\) is 0 rpm"),
+        ({"wob": "110 kN"}, r"^wob: got '110 kN', expected a bit force below .* f_c,cr = 103\.1"),
+        ({"flow": 3}, r"^flow: got 3, expected a flow rate .* a unit is required"),
+        ({"case": "nope"}, r"case: got 'nope', expected a path to an existing case file"),
+    ],
+)
+def test_api_refuses_bad_input_naming_the_argument(kwargs, message):
+    """Every input is checked before anything is solved, as the other verbs check theirs: a
+    ValueError naming the argument, the value and what was expected."""
+    import drillopt as do
+
+    with pytest.raises(ValueError, match=message):
+        do.campbell(**kwargs)
+
+
+# -- the unbalance response peaks at the crossing -----------------------------------------------
+#: the run of each rotary speed (s): the frequency resolution of its response is 1 / T Hz, so
+#: 60 / T rpm on the 1x line
+RESPONSE_T_END = 10.0
+
+
+def unbalanced_collar():
+    """A 15 m drill collar alone (16 elements), 10 kN on the bit, a 0.1 mm mass eccentricity,
+    the seed's damping and bit-rock law; a borehole 20 m wide so that the string never touches
+    it (the linear lateral response, no contact). Its first lateral pair is at 2.18 Hz, 131 rpm
+    on the 1x line, and the second at 8.7 Hz, 522 rpm: one critical speed in the scan below."""
+    from drillopt.io.case import Basis, Excitation, Section
+    from tests.test_fe_analytic import STEEL, build_case
+
+    collar = Section("drill collar", 15.0, 0.2286, 0.0762, 16, STEEL)
+    case = build_case((collar,), borehole_diameter=20.0, bit_force=10e3)
+    return dataclasses.replace(
+        case,
+        excitation=Excitation(eccentricity=1e-4),
+        basis=Basis(axial=4, torsional=4, lateral=4, rigid=2),
+    )
+
+
+def test_unbalance_response_peaks_at_the_campbell_crossing():
+    """The reduced model's response to the collar's unbalance (``drillopt.simulate``, the linear
+    forces, 10 s from the rigid spin) over 95-167 rpm every 6 rpm peaks where the Campbell
+    diagram puts the 1x crossing of the first lateral mode (forward whirl: the unbalance force
+    turns with the spin), within the runs' frequency resolution (1 / T Hz, 6 rpm). Measured:
+    crossing 131.08 rpm; the largest lateral displacement 7.4 mm at 131 rpm against 0.36 mm at
+    101 rpm and 0.95 mm at 155 rpm (a 3 rpm scan: 4.5 mm at 128, 5.0 mm at 134)."""
+    import drillopt as do
+
+    case = unbalanced_collar()
+    d = do.campbell(case, rpm="0:300:7", orders=1, max_frequency=5)
+    lateral = [c for c in d.critical_speeds if c.type == "lateral" and c.whirl == "forward"]
+    assert len(lateral) == 1 and lateral[0].index == 1
+    crossing = lateral[0].rpm
+    assert 100 < crossing < 160
+    rpm = np.arange(95.0, 168.0, 6.0)
+    amp = np.array(
+        [
+            do.simulate(
+                case, rpm=r, t_end=RESPONSE_T_END, nonlinear=False, compile=False
+            ).metrics()["max_lateral_displacement_m"]
+            for r in rpm
+        ]
+    )
+    peak = int(np.argmax(amp))
+    assert abs(rpm[peak] - crossing) <= 60.0 / RESPONSE_T_END
+    away = np.abs(rpm - crossing) >= 0.15 * crossing
+    assert away.sum() >= 4
+    assert amp[peak] > 4.0 * amp[away].max()
+    # it rises to the peak and falls after it
+    assert np.all(np.diff(amp[: peak + 1]) > 0) and np.all(np.diff(amp[peak:]) < 0)

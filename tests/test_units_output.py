@@ -12,8 +12,8 @@
   no two keys hold the same quantity, every number has a unit in its key or is in the list of
   plain numbers below, ``--units field`` equals the SI report converted, and converted back
   equals the SI report to round-off;
-- the texts of ``--units field`` print field units only, and every verb but ``campbell`` takes
-  ``--units``.
+- the texts of ``--units field`` print field units only, and every verb takes ``--units``
+  (``campbell``'s JSON, rpm and Hz, is the same in both; tests/test_campbell.py).
 """
 
 from __future__ import annotations
@@ -468,7 +468,7 @@ def test_texts_in_field_units(outputs, verb):
     assert not re.search(r"\d (klbf|ft/h|gpm|psi|kft lbf|hp)\b", si)
 
 
-@pytest.mark.parametrize("verb", [*VERBS[:4], "optimize x.toml", "compare x.toml"])
+@pytest.mark.parametrize("verb", [*VERBS[:4], "campbell", "optimize x.toml", "compare x.toml"])
 def test_every_verb_takes_units(verb, capsys):
     with pytest.raises(SystemExit) as exc:
         main([*verb.split(), "--units", "imperial"])

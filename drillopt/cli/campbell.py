@@ -5,80 +5,50 @@ from __future__ import annotations
 import argparse
 import json
 
-from drillopt.cli.common import add_case_arguments, load_case_arg, print_output
+from drillopt.cli.common import (
+    add_case_arguments,
+    add_units_argument,
+    load_case_arg,
+    print_output,
+)
 
-#: the default grid of rotary speeds (rpm): 0 to 250 rpm every 5 rpm
-DEFAULT_RPM = "0:250:51"
 #: lateral modes at rest listed in the text output
 LISTED_AT_REST = 10
 
 
-def read_orders(text: str, name: str = "--orders") -> tuple[int, ...]:
-    """Excitation orders written ``"1,3"``: distinct integers >= 1."""
-    from drillopt.io.units import UnitError
-
-    parts = [p.strip() for p in text.split(",")]
-    try:
-        vals = tuple(int(p) for p in parts)
-    except ValueError:
-        vals = ()
-    if not vals or any(k < 1 for k in vals) or len(set(vals)) != len(vals):
-        raise UnitError(
-            f"{name}: got {text!r}, expected distinct integers >= 1 separated by commas (1 for "
-            "the mass unbalance, the bit's number of blades or cones), for example '1,3'"
-        )
-    return vals
-
-
 def cmd_campbell(args: argparse.Namespace) -> int:
-    """Run ``drillopt campbell`` (:func:`drillopt.lateral.diagram.campbell`); the exit status."""
-    from drillopt.io.inputs import inlet_velocity
-    from drillopt.io.units import UnitError
-    from drillopt.lateral.diagram import campbell, read_rpm
-    from drillopt.maps.grid import parse_range
-    from drillopt.reduced.setpoint import CLI_NAMES, check_setpoint
+    """Run ``drillopt campbell`` (:func:`drillopt.lateral.request.campbell_request`, as
+    :func:`drillopt.api.campbell` does); the exit status."""
+    from drillopt.io.reportunits import TextUnits, report_in_units
+    from drillopt.lateral.request import CLI_NAMES, campbell_request
 
     case = load_case_arg(args.case, args.refine)
-    rpm = parse_range(args.rpm, "--rpm", read_rpm, "", DEFAULT_RPM)
-    orders = read_orders(args.orders)
-    u_i = None if args.flow is None else inlet_velocity(args.flow, case, "--flow")
-    # the setpoint against the buckling limit, named as the other verbs name it
-    sp = check_setpoint(
-        case, wob=args.wob, hook_load=args.hook_load, inlet_velocity=u_i, names=CLI_NAMES
-    )
-    f_max = None
-    if args.max_frequency is not None:
-        try:
-            f_max = float(args.max_frequency)
-        except ValueError:
-            f_max = float("nan")
-        if not 0 < f_max < float("inf"):
-            raise UnitError(
-                f"--max-frequency: got {args.max_frequency!r}, expected a frequency > 0 in Hz, "
-                "for example 15"
-            )
-    diagram = campbell(
+    diagram = campbell_request(
         case,
-        rpm,
-        orders,
-        sp.bit_force,
-        sp.inlet_velocity,
+        rpm=args.rpm,
+        orders=args.orders,
+        wob=args.wob,
+        hook_load=args.hook_load,
+        flow=args.flow,
         top=args.top,
-        max_frequency_hz=f_max,
+        max_frequency=args.max_frequency,
         shear=not args.euler_bernoulli,
+        names=CLI_NAMES,
     )
     if args.plot:
         diagram.plot(args.plot)
     if args.json:
-        print_output(json.dumps(diagram.to_dict(), indent=2))
+        # rotary speeds in rpm and frequencies in Hz in both unit systems: the same JSON
+        print_output(json.dumps(report_in_units(diagram.to_dict(), args.units), indent=2))
         return 0
+    u = TextUnits(args.units)
     out = [
         f"case {diagram.case}: Campbell diagram at {len(diagram.rpm)} rotary speeds from "
         f"{diagram.rpm[0]:g} to {diagram.rpm[-1]:g} rpm, orders "
         + ", ".join(f"{k}x" for k in diagram.orders),
-        f"setpoint: bit force {diagram.bit_force_n / 1e3:.4g} kN, inlet velocity "
-        f"{diagram.inlet_velocity_m_per_s:.3g} m/s; top torsion {diagram.top}; frequencies up "
-        f"to {diagram.max_frequency_hz:.4g} Hz",
+        f"setpoint: bit force {u(diagram.bit_force_n, 'force'):.4g} {u.unit('force')}, inlet "
+        f"velocity {u(diagram.inlet_velocity_m_per_s, 'velocity'):.3g} {u.unit('velocity')}; "
+        f"top torsion {diagram.top}; frequencies up to {diagram.max_frequency_hz:.4g} Hz",
         "",
         "modes at rest (Hz):",
     ]
@@ -107,6 +77,7 @@ def cmd_campbell(args: argparse.Namespace) -> int:
 
 def add_parser(sub) -> None:
     """Register ``campbell`` on the ``drillopt`` sub-parsers."""
+    from drillopt.lateral.request import DEFAULT_ORDERS, DEFAULT_RPM
     from drillopt.lateral.spectrum import TOPS
 
     c = sub.add_parser(
@@ -124,9 +95,9 @@ def add_parser(sub) -> None:
     c.add_argument(
         "--orders",
         metavar="K,K",
-        default="1",
+        default=DEFAULT_ORDERS,
         help="excitation orders, lines at K rpm / 60 Hz: 1 for the mass unbalance, the bit's "
-        "number of blades or cones (default 1)",
+        f"number of blades or cones (default {DEFAULT_ORDERS})",
     )
     wob = c.add_mutually_exclusive_group()
     wob.add_argument(
@@ -161,5 +132,6 @@ def add_parser(sub) -> None:
         help="Euler-Bernoulli bending instead of Timoshenko",
     )
     c.add_argument("--json", action="store_true", help="print one JSON object")
+    add_units_argument(c)
     c.add_argument("--plot", metavar="FILE", help="write a PNG of the Campbell diagram")
     c.set_defaults(func=cmd_campbell)

@@ -9,7 +9,8 @@ the excitation lines of the orders asked and the critical speeds where they cros
 string over a run's window (axial, bending, torsional shear, von Mises; :mod:`.stress`) and their
 fatigue damage (rainflow counting and Miner's rule on an S-N curve; :mod:`.fatigue`);
 :func:`basis_check` compares the reduced model's lateral frequencies with the full FE ones at
-each rotary speed (:mod:`.basis`).
+each rotary speed (:mod:`.basis`); :func:`campbell_request` reads the inputs of ``drillopt
+campbell`` and :func:`drillopt.campbell` and gives their diagram (:mod:`.request`).
 """
 
 import lazy_loader
@@ -39,6 +40,12 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
         ],
         "plots": [
             "plot_campbell",
+        ],
+        "request": [
+            "campbell_request",
+            "read_max_frequency",
+            "read_orders",
+            "read_rpm_grid",
         ],
         "stress": [
             "FATIGUE_ANGLES",

@@ -1,21 +1,6 @@
-"""The public API: the command line's verbs as functions, with quantities in units.
-
-``import drillopt as do`` gives these functions at the top level::
-
-    case = do.load_case("ritto2009")
-    summary = do.modes(case)                       # modes, weights, hook load, f_c,cr
-    res = do.simulate(case, wob="100 kN", rpm=120)  # a Result (time series, metrics)
-    mc = do.montecarlo(case, samples=64, sigma="5 kN", seed=1)
-    grid = do.map(case, wob="60 kN:100 kN:5", rpm="60:180:7")  # a MapResult (per-cell metrics)
-    study = do.load_study("studies/robust_vs_nominal.toml")
-    sol = do.optimize(study)                       # robust; nominal=True for W_0 = w_0
-    table = do.compare(study)
-
-Values with units are accepted where a quantity is asked for: a string (``"100 kN"``,
-``"22.5 klbf"``, ``"500 gpm"``, ``"2 rev/s"``), a pint quantity, or a plain number in SI (N,
-m^3/s, s; for ``rpm`` a plain number is revolutions per minute, as a driller reads it).
-Everything is converted to SI once, here; the stages below work in SI only.
-"""
+"""The verbs that run the dynamics: :func:`simulate` (one run), :func:`montecarlo` (the random
+hook load) and :func:`map` (a WOB x rpm grid), their inputs read with units
+(:mod:`drillopt.io.inputs`) and checked before anything is built."""
 
 from __future__ import annotations
 
@@ -23,10 +8,10 @@ import os
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
+from drillopt.api.cases import load_case
 from drillopt.io.case import Case
 from drillopt.io.inputs import (
     QuantityLike,
-    as_si,
     hook_load_sigma,
     inlet_velocity,
     rotary_speed,
@@ -38,83 +23,7 @@ from drillopt.io.inputs import workers as read_workers
 if TYPE_CHECKING:  # the stages are imported on use: ``import drillopt`` stays light
     from drillopt.dynamics.results import Result
     from drillopt.maps.result import MapResult
-    from drillopt.optim.ipopt import SolveResult
-    from drillopt.optim.study import Study
-    from drillopt.reduced.model import ModelSummary
     from drillopt.uq.result import MonteCarloResult
-
-
-def load_case(case: str | os.PathLike[str] | Case = "ritto2009", *, refine: int = 1) -> Case:
-    """A case: a built-in name (``"ritto2009"``), a TOML file, or a :class:`Case` as it is.
-
-    The bounds of the hook-load law's support a case file leaves out are computed from the
-    model (:mod:`drillopt.reduced.setpoint`): w_2 = its weight with the bit off bottom,
-    w_1 = max(0, w_2 - f_c,cr), at the case's flow.
-
-    Parameters
-    ----------
-    case : str, path or Case
-        Built-in case name, path of a case file, or a case.
-    refine : int
-        Multiply every section's element count by this factor.
-
-    Returns
-    -------
-    Case
-    """
-    from drillopt.io.casefile import load_case as load
-    from drillopt.reduced.setpoint import support_defaults
-
-    def defaults(c: Case) -> tuple[float, float]:  # on the mesh of the refined case
-        return support_defaults(c.refined(refine) if refine != 1 else c)
-
-    out = case if isinstance(case, Case) else load(case, hook_load_defaults=defaults)
-    return out.refined(refine) if refine != 1 else out
-
-
-def modes(
-    case: str | os.PathLike[str] | Case = "ritto2009",
-    *,
-    refine: int = 1,
-    euler_bernoulli: bool = False,
-    plot: str | os.PathLike[str] | None = None,
-) -> ModelSummary:
-    """The model of a case: its modes, weights, hook load, pump pressure and f_c,cr
-    (``drillopt modes``).
-
-    Parameters
-    ----------
-    case : str, path or Case
-        The case (see :func:`load_case`).
-    refine : int
-        Element-count factor.
-    euler_bernoulli : bool
-        Euler-Bernoulli bending instead of Timoshenko.
-    plot : path, optional
-        Write a PNG of the spectrum and the first mode shapes.
-
-    Returns
-    -------
-    ModelSummary
-        Plain data; ``.to_dict()`` is the JSON of ``drillopt modes --json``.
-    """
-    from drillopt.reduced.model import build_model, summarize
-    from drillopt.reduced.setpoint import CASE_NAMES, check_setpoint
-
-    c = load_case(case, refine=refine)
-    check_setpoint(c, names=CASE_NAMES)  # the case's own setpoint, below f_c,cr at its flow
-    model = build_model(c, shear=not euler_bernoulli)
-    summary = summarize(model)
-    if plot is not None:
-        from drillopt.reduced.plots import plot_modes
-
-        plot_modes(
-            model.modes,
-            model.reduced,
-            plot,
-            title=f"{c.name}: {summary.n_elements} elements, {summary.n_modes} modes",
-        )
-    return summary
 
 
 def _run_end(options: Any) -> float:
@@ -471,118 +380,4 @@ def map(  # the verb's name (``drillopt map``); this module does not use the bui
     )
 
 
-def load_study(study: str | os.PathLike[str] | Study) -> Study:
-    """A robust-setpoint study: a study file (TOML), or a :class:`Study` as it is.
-
-    The file format is described in ``docs/reference/study-file.md``.
-    """
-    from drillopt.optim.study import Study
-    from drillopt.optim.studyfile import load_study as load
-
-    return study if isinstance(study, Study) else load(study)
-
-
-def optimize(
-    study: str | os.PathLike[str] | Study,
-    *,
-    nominal: bool = False,
-    solver: str = "ipopt",
-    compile: bool = True,
-    verbose: bool = False,
-    workers: int | None = None,
-) -> SolveResult:
-    """The robust (or, with ``nominal=True``, the nominal) setpoint of a study
-    (``drillopt optimize``): max E[ROP] under its limits (docs/optimization.md).
-
-    Parameters
-    ----------
-    study : str, path or Study
-        The study (see :func:`load_study`).
-    nominal : bool
-        W_0 = w_0 exactly (True), or the Beta hook load (False, the default).
-    solver : {"ipopt", "scp", "cobyqa"}
-        Ipopt through CasADi, or sequential convex programming with cvxpy.
-    compile : bool
-        Compile to C (cached); False: CasADi's virtual machine.
-    verbose : bool
-        Solver output.
-    workers : int, optional
-        More than 1: the scenarios of each evaluation on that many local processes (the same
-        numbers as in this process).
-
-    Returns
-    -------
-    SolveResult
-        Plain data; ``.to_dict()`` is the JSON of ``drillopt optimize --json``.
-    """
-    from drillopt.optim.run import optimize as solve
-
-    res, _ = solve(
-        load_study(study),
-        nominal=nominal,
-        solver=solver,
-        compiler="auto" if compile else None,
-        verbose=verbose,
-        workers=workers,
-    )
-    return res
-
-
-def compare(
-    study: str | os.PathLike[str] | Study,
-    *,
-    solver: str = "ipopt",
-    workers: int | None = None,
-    verify: bool = True,
-    compile: bool = True,
-    log: Callable[[str], None] | None = None,
-) -> dict[str, Any]:
-    """Nominal against robust setpoints (``drillopt compare``): both solved, evaluated on a
-    fresh Monte Carlo set and checked on the verification grid (docs/optimization.md,
-    "Verification of an optimum").
-
-    Parameters
-    ----------
-    study : str, path or Study
-        The study (see :func:`load_study`).
-    solver : {"ipopt", "scp", "cobyqa"}
-        The solver of both problems.
-    workers : int, optional
-        Worker processes of the Monte Carlo sets (default one per core) and, when more than
-        1, of the optimiser's scenarios (default: in this process).
-    verify : bool
-        Run the verification grid.
-    compile : bool
-        Compile to C (cached); False: CasADi's virtual machine.
-    log : callable, optional
-        Called with progress messages.
-
-    Returns
-    -------
-    dict
-        Plain data: the JSON of ``drillopt compare --json``.
-    """
-    from drillopt.optim.run import compare as run
-
-    return run(
-        load_study(study),
-        solver=solver,
-        workers=workers,
-        verify=verify,
-        log=log,
-        compiler="auto" if compile else None,
-    )
-
-
-__all__ = [
-    "QuantityLike",
-    "as_si",
-    "compare",
-    "load_case",
-    "load_study",
-    "map",
-    "modes",
-    "montecarlo",
-    "optimize",
-    "simulate",
-]
+__all__ = ["map", "montecarlo", "simulate"]
