@@ -161,7 +161,7 @@ def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
     sens = sensitivity_function(rs, sym, win, 0.05, 500.0, directions=4, chunk=100)
     q1, dq = (np.array(x) for x in sens(p0, np.eye(6)[:, :4]))
     J = J[:, :4]
-    assert np.array_equal(q0, q1)
+    assert np.array_equal(q0, q1, equal_nan=True)  # the lateral quantities, not asked: NaN
     scale = np.abs(J).max(axis=1)
     rows = scale > 0
     assert np.max(np.abs(dq - J)[rows] / scale[rows, None]) <= 1e-14

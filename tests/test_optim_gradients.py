@@ -72,6 +72,7 @@ from drillopt.dynamics.system import DynamicsOptions, reduced_system
 from drillopt.fe.fluid import fluid_state
 from drillopt.io.casefile import load_case
 from drillopt.optim.formulation import Formulation
+from drillopt.optim.lateralq import LATERAL_QUANTITIES
 from drillopt.optim.limits import LIMIT_KINDS, TAU_POWER, TAU_TORQUE
 from drillopt.optim.problem import (
     ScenarioEvaluator,
@@ -660,10 +661,18 @@ def interior_aux(form: Formulation, ev) -> np.ndarray:
     return aux
 
 
+#: the lateral limit kinds: the seed case has no lateral response, so their arrays and their
+#: pairs with every risk measure are checked on the collar-eccentricity case, in
+#: tests/test_optim_lateral.py (the same FD study, :func:`analyse` and :func:`check`)
+LATERAL_KINDS = ("contact_force", "von_mises")
+
+
 def _outputs(ev, forms: dict, aux: dict) -> dict[str, np.ndarray]:
     out = {n: ev.values[n] for n in SMOOTH}
     out["weights"] = ev.weights
     for name, kind in LIMIT_KINDS.items():
+        if name in LATERAL_KINDS:
+            continue
         out[f"limit:{name}"] = ev.limit(kind).value
     for label, form in forms.items():
         out[f"objective:{label}"] = np.array([form.objective(ev)[0]])
@@ -676,6 +685,8 @@ def _gradients(ev, forms: dict, aux: dict) -> dict[str, np.ndarray]:
     out = {n: ev.gradients[n] for n in SMOOTH}
     out["weights"] = ev.weight_gradients()
     for name, kind in LIMIT_KINDS.items():
+        if name in LATERAL_KINDS:
+            continue
         out[f"limit:{name}"] = ev.limit(kind).gradient
     for label, form in forms.items():
         out[f"objective:{label}"] = form.objective(ev)[1][None, :]
@@ -710,7 +721,7 @@ def evaluator_study(request, scenario):
         (k.name, m.name)
         for k in LIMIT_KINDS.values()
         for m in RISK_MEASURES.values()
-        if m.deterministic == k.deterministic
+        if m.deterministic == k.deterministic and k.name not in LATERAL_KINDS
     }
     aux = {k: interior_aux(f, e0) for k, f in forms.items()}
     grads = _gradients(e0, forms, aux)
@@ -748,10 +759,16 @@ def test_evaluator_matches_the_quantity_function(evaluator_study, scenario):
     K = {"gauss": 3, "sample": 3, "nominal": 1}[es.name]
     assert e0.weights.size == K and np.all(e0.values["converged"] == 1)
     idx = [QUANTITIES.index(n) for n in SMOOTH]
+    # the lateral quantities, not computed without a lateral limit, are NaN in the Function's
+    # output and left out of the evaluation
+    held = [QUANTITIES.index(n) for n in e0.values]
+    absent = [i for i, n in enumerate(QUANTITIES) if n not in e0.values]
+    assert [QUANTITIES[i] for i in absent] == list(LATERAL_QUANTITIES)
     for k in range(K):
         p = np.array([*es.z0, sc.deviations[k]])
         q, dq = (np.array(x) for x in scenario.jac(p))
-        np.testing.assert_array_equal(np.array([e0.values[n][k] for n in QUANTITIES]), q.ravel())
+        np.testing.assert_array_equal(np.array([e0.values[n][k] for n in e0.values]), q[held, 0])
+        assert np.all(np.isnan(q[absent]))
         for n, i in zip(SMOOTH, idx, strict=True):
             expected = dq[i, :3] + np.array([dq[i, 3] * sc.d_deviations[k], 0.0, 0.0])
             # the evaluator's forward sensitivities (the chain rule in the seeds) against the
@@ -776,7 +793,7 @@ def test_evaluator_matches_the_quantity_function(evaluator_study, scenario):
     Q = np.array(es.ev.fun(P))
     assert Q.shape == (len(QUANTITIES), K)
     for k in range(K):
-        np.testing.assert_array_equal(Q[:, k], np.array([e0.values[n][k] for n in QUANTITIES]))
+        np.testing.assert_array_equal(Q[held, k], np.array([e0.values[n][k] for n in e0.values]))
 
 
 def _group(name: str) -> str:

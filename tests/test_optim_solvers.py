@@ -33,6 +33,7 @@ from scipy.optimize import brentq
 from drillopt.io.casefile import load_case
 from drillopt.optim.formulation import ROP_SCALE, Formulation, pair
 from drillopt.optim.ipopt import FEASIBILITY_TOL, SolveResult, solve_ipopt
+from drillopt.optim.lateralq import LATERAL_QUANTITIES
 from drillopt.optim.limits import (
     BUCKLING,
     HOLE_CLEANING,
@@ -93,7 +94,8 @@ def _evaluation(z, weights, deviations, values, gradients, critical_bit_force) -
         **{q: np.full(K, np.nan) for q in QUANTITIES if q.startswith("top_drive") or q == "mse"},
         **values,
     }
-    assert set(vals) == set(QUANTITIES)
+    # an evaluation without lateral limits holds no lateral quantity (problem.study_lateral)
+    assert set(vals) == set(QUANTITIES) - set(LATERAL_QUANTITIES)
     sc = ScenarioSet(
         bit_force=float(z[0]),
         w0=W2 - float(z[0]),

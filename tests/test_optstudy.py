@@ -273,6 +273,8 @@ def test_minimal_study_takes_the_defaults(seed_case) -> None:
         Limit("top_drive_torque", False, "cvar", 1.0, beta=0.9, smoothing=5.0),
         Limit("top_drive_power", False, "cvar", 1.0, beta=0.9, smoothing=50.0),
         Limit("mse", False, "expectation", 300e6),
+        Limit("contact_force", False, "cvar", 100e3, beta=0.9, smoothing=100.0),
+        Limit("von_mises", False, "cvar", 517e6, beta=0.9, smoothing=1e5, scf=1.0),
     )
     s = study.solver
     assert (s.ipopt_max_iter, s.ipopt_tol, s.scp_max_iter, s.scp_trust_region, s.scp_tol) == (

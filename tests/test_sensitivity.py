@@ -58,7 +58,8 @@ def test_forward_sensitivities_equal_reverse_jacobian(systems, name):
     q_rev, J = (np.array(x) for x in jacobian_function(fun)(p))
     q_fwd, dq = (np.array(x) for x in sen(p, SEEDS4))
     J = J[:, :4]  # the gains of the ideal top drive: unused
-    assert np.array_equal(q_rev, q_fwd)  # the same values, bit for bit
+    # the same values, bit for bit (the lateral quantities, not asked for, NaN in both)
+    assert np.array_equal(q_rev, q_fwd, equal_nan=True)
     assert q_fwd[QUANTITIES.index("converged")] == 1.0
     scale = np.abs(J).max(axis=1)
     rows = scale > 0

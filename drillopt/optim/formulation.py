@@ -29,6 +29,10 @@ from drillopt.optim.risk import DETERMINISTIC, RiskMeasure, Row, risk_measure
 ROP_SCALE = 1e-3
 #: relative tolerance of "satisfied" in the reports (the solvers' feasibility tolerance)
 REPORT_TOL = 1e-6
+#: a limit is active when the value the solvers constrain is within this of its bound
+#: (docs/optimization.md "Active limits"): relative to the bound for the expectation, the CVaR
+#: and a deterministic limit, in probability for a chance constraint
+ACTIVE_TOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -178,7 +182,14 @@ class Formulation:
 
     # -- reports ---------------------------------------------------------------------------
     def report(self, ev: Evaluation) -> dict:
-        """E[ROP], Std[ROP] and each limit's exact measure and margin at ``ev`` (plain data)."""
+        """E[ROP], Std[ROP] and each limit's exact measure and margin at ``ev`` (plain data).
+
+        Each limit also states ``constraint_value``, the value the solvers constrain
+        (:meth:`values`: ``RiskMeasure.smooth_value`` of the smooth per-scenario values, <= 0
+        when met), and ``active``: ``constraint_value >= -ACTIVE_TOL`` (at its bound within
+        the tolerance, or beyond it); ``active_limits`` lists the active ones' names in the
+        order of the study's limits (docs/optimization.md "Active limits").
+        """
         w = ev.weights
         r = ev.values["rop"]
         mean = float(w @ r)
@@ -188,12 +199,16 @@ class Formulation:
             "std_rop_m_per_s": float(np.sqrt(max(w @ (r - mean) ** 2, 0.0))),
             "limits": {},
             "all_converged": bool(np.all(ev.values["converged"] > 0.5)),
+            "active_limits": [],
         }
-        for t in self.terms:
+        for t, c in zip(self.terms, self.values(ev), strict=True):
             lim = t.limit
             g = ev.limit(t.kind).exact
             m = t.measure.measure(lim, g, w)
             bound = t.measure.bound(lim)
+            active = bool(c >= -ACTIVE_TOL)
+            if active:
+                out["active_limits"].append(lim.name)
             out["limits"][lim.name] = {
                 "form": t.measure.name,
                 "measure": m,
@@ -202,8 +217,10 @@ class Formulation:
                 "satisfied": bool(m <= bound * (1 + REPORT_TOL)),
                 "expectation": float(w @ g),
                 "probability_over_max": float(w @ (g > lim.max)),
+                "constraint_value": float(c),
+                "active": active,
             }
         return out
 
 
-__all__ = ["Formulation", "REPORT_TOL", "ROP_SCALE", "Term", "pair"]
+__all__ = ["ACTIVE_TOL", "Formulation", "REPORT_TOL", "ROP_SCALE", "Term", "pair"]

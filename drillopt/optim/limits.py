@@ -17,7 +17,16 @@ when they are decisions). The kinds:
   torque (``[rig] rated_torque``), with its log-sum-exp version at the temperature tau_T;
 - ``top_drive_power``: the largest top-drive power over the window over the rated power, with
   its log-sum-exp version at tau_P;
-- ``mse``: the window's mechanical specific energy (Teale 1965), in Pa (differentiable as it is).
+- ``mse``: the window's mechanical specific energy (Teale 1965), in Pa (differentiable as it is);
+- ``contact_force``: the largest normal contact force against the borehole wall over the window
+  (N), with its log-sum-exp version at the temperature tau_F;
+- ``von_mises``: the largest von Mises stress along the string over the window (Pa; times the
+  limit's stress-concentration factor ``scf``), with its log-sum-exp version at tau_sigma
+  (:mod:`drillopt.optim.lateralq`; docs/optimization.md "Lateral limits").
+
+The fatigue damage rate (rainflow and Miner, :mod:`drillopt.lateral.fatigue`) is not a limit
+kind: it is not differentiable and the scenarios' Functions keep no stress history
+(docs/optimization.md "Lateral limits").
 
 Each kind is registered once by name (:func:`register_limit`); the formulation looks a study's
 limits up once (:func:`limit_kind`) and asks the evaluation for their arrays, which it computes
@@ -32,6 +41,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from drillopt.optim.lateralq import TAU_CONTACT, TAU_STRESS
 from drillopt.optim.registry import Registry
 
 if TYPE_CHECKING:
@@ -100,6 +110,8 @@ class LimitFile:
         ``smoothing``); None: no smoothing field.
     smoothing_of : str
         What the temperature smooths.
+    scf : bool
+        The table has a stress-concentration factor ``scf`` (k_t >= 1, default 1).
     """
 
     text: str
@@ -115,6 +127,7 @@ class LimitFile:
     max_note: str = ""
     smoothing_dimension: str | None = None
     smoothing_of: str = ""
+    scf: bool = False
 
 
 @dataclass(frozen=True)
@@ -283,6 +296,36 @@ class SpecificEnergy(LimitKind):
         return ev.gradients["mse"].copy()
 
 
+@dataclass(frozen=True)
+class WindowMaximum(LimitKind):
+    """A window maximum bounded in its own unit: ``QUANTITY_smooth`` for the solvers,
+    ``QUANTITY`` exact (the lateral contact force and von Mises stress).
+
+    Attributes
+    ----------
+    quantity : str
+        The per-scenario maximum (a name of :data:`drillopt.optim.quantities.QUANTITIES` that
+        has a ``_smooth`` version).
+    """
+
+    quantity: str = ""
+
+    def value(self, ev: Evaluation) -> np.ndarray:
+        if self.quantity not in ev.values:
+            raise ValueError(
+                f"limit {self.name!r}: the evaluation has no {self.quantity!r}; expected an "
+                f"evaluator built for a study with [limits.{self.name}] enabled (the lateral "
+                "quantities are computed only for enabled lateral limits)"
+            )
+        return ev.values[f"{self.quantity}_smooth"]
+
+    def exact(self, ev: Evaluation, value: np.ndarray) -> np.ndarray:
+        return ev.values[self.quantity]
+
+    def gradient(self, ev: Evaluation) -> np.ndarray:
+        return ev.gradients[f"{self.quantity}_smooth"].copy()
+
+
 #: the registered limit kinds, by name (:func:`register_limit`)
 LIMIT_KINDS: Registry[LimitKind] = Registry("limit kind", "limit")
 
@@ -426,8 +469,62 @@ MSE = register_limit(
     )
 )
 
+CONTACT_FORCE = register_limit(
+    WindowMaximum(
+        "contact_force",
+        "largest normal contact force against the borehole wall over the window",
+        "N",
+        smoothing=TAU_CONTACT,
+        file=LimitFile(
+            "max f_n: the largest normal (lateral) contact force against the borehole wall over "
+            "the window and the nodes (N); a CVaR or chance constraint. The default bound is a "
+            "placeholder, not a standard value: set it from the tools' rating.",
+            enabled=False,
+            form="cvar",
+            max=100e3,
+            forms=("cvar", "chance"),
+            forms_note=" (a maximum over the window against a bound)",
+            max_example="100 kN",
+            max_dimension="N",
+            max_description="the largest contact force allowed",
+            smoothing_dimension="N",
+            smoothing_of="of the contact force",
+        ),
+        quantity="contact_force_max",
+    )
+)
+VON_MISES = register_limit(
+    WindowMaximum(
+        "von_mises",
+        "largest von Mises stress along the string over the window",
+        "Pa",
+        smoothing=TAU_STRESS,
+        file=LimitFile(
+            "max sigma_vm: the largest von Mises stress at the outer fibre along the string over "
+            "the window (Pa; docs/lateral.md section 6), times the stress-concentration factor "
+            "scf; a CVaR or chance constraint. The default allowable is the minimum yield "
+            "strength of grade E-75 drill pipe (75 ksi, API Spec 5DP), without a design factor.",
+            enabled=False,
+            form="cvar",
+            max=517e6,
+            forms=("cvar", "chance"),
+            forms_note=" (a maximum over the window against an allowable)",
+            max_example="517 MPa",
+            max_dimension="Pa",
+            max_description="the allowable von Mises stress",
+            smoothing_dimension="Pa",
+            smoothing_of="of the von Mises stress",
+            scf=True,
+        ),
+        quantity="von_mises_max",
+    )
+)
+
 __all__ = [
     "BUCKLING",
+    "CONTACT_FORCE",
+    "VON_MISES",
+    "WindowMaximum",
     "HOLE_CLEANING",
     "LIMIT_KINDS",
     "MSE",

@@ -21,6 +21,7 @@ import numpy as np
 
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.case import Case
+from drillopt.optim.lateralq import LateralSettings
 from drillopt.optim.limits import TAU_POWER, TAU_TORQUE
 
 #: where the scenarios of an evaluation run
@@ -41,6 +42,8 @@ class ScenarioSpec:
     tau_power: float = TAU_POWER
     #: the decisions: the sensitivities' directions
     directions: int = 3
+    #: the lateral quantities (:class:`drillopt.optim.lateralq.LateralSettings`); None: none
+    lateral: LateralSettings | None = None
 
     def key(self) -> str:
         return hashlib.sha256(pickle.dumps(self)).hexdigest()
@@ -68,6 +71,7 @@ def scenario_functions(spec: ScenarioSpec, derivatives: bool = True):
         sym = build_functions(rs)
         win = Window(spec.window[0], spec.window[1], spec.options.dt)
         tau = {"tau_torque": spec.tau_torque, "tau_power": spec.tau_power}
+        tau["lateral"] = spec.lateral
         fun = quantity_function(rs, sym, win, spec.tau_speed, spec.tau_force, **tau)
         _BUILT[key] = {
             "parts": (rs, sym, win, tau),

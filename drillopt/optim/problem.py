@@ -34,11 +34,19 @@ from drillopt.dynamics.compile import compiled
 from drillopt.dynamics.newmark import build_functions
 from drillopt.dynamics.system import N_PARAMETERS, reduced_system
 from drillopt.fe.fluid import fluid_state
+from drillopt.optim.lateralq import (
+    LATERAL_QUANTITIES,
+    LATERAL_SMOOTH,
+    LateralSettings,
+    stress_data,
+)
 from drillopt.optim.limits import (
     BUCKLING,
+    CONTACT_FORCE,
     STICK_SLIP,
     TOP_DRIVE_POWER,
     TOP_DRIVE_TORQUE,
+    VON_MISES,
     LimitArrays,
     LimitKind,
     limit_kind,
@@ -99,6 +107,26 @@ def study_temperatures(study: Study) -> tuple[float, float, float, float]:
     return tuple(out)
 
 
+def study_lateral(study: Study, model: Model | None = None) -> LateralSettings | None:
+    """The lateral quantities a study's enabled limits need (None: none; they then cost
+    nothing): the contact-force maximum for ``contact_force``, the von Mises maximum with the
+    limit's stress-concentration factor for ``von_mises`` (on ``model``, by default
+    :func:`study_model`), each at its limit's ``smoothing`` or its kind's default."""
+    on = {lim.name: lim for lim in study.enabled_limits()}
+    contact, vm = on.get(CONTACT_FORCE.name), on.get(VON_MISES.name)
+    if contact is None and vm is None:
+        return None
+    stress = None
+    if vm is not None:
+        stress = stress_data(model if model is not None else study_model(study), vm.scf or 1.0)
+    return LateralSettings(
+        contact=contact is not None,
+        stress=stress,
+        tau_contact=float((contact.smoothing if contact else None) or CONTACT_FORCE.smoothing),
+        tau_stress=float((vm.smoothing if vm else None) or VON_MISES.smoothing),
+    )
+
+
 @dataclass
 class Evaluation:
     """The problem's quantities at one decision z (plain data, SI).
@@ -110,10 +138,11 @@ class Evaluation:
     scenarios : ScenarioSet
         dW_k, weights and their f_c-derivatives.
     values : dict
-        name -> (K,) per-scenario values of :data:`QUANTITIES`.
+        name -> (K,) per-scenario values of :data:`QUANTITIES` (the lateral ones only when the
+        evaluator computes them, :func:`study_lateral`).
     gradients : dict
-        name -> (K, d) d value / d z for the smooth quantities (:data:`SMOOTH`), when
-        derivatives were asked for.
+        name -> (K, d) d value / d z for the smooth quantities (:data:`SMOOTH` and the lateral
+        ones computed), when derivatives were asked for.
     critical_bit_force, critical_bit_force_grad : float
         f_c,cr(U_in) (N) and d f_c,cr / d U_in.
     flow_rate : float
@@ -194,6 +223,8 @@ class ScenarioEvaluator:
     cache: FIFOCache = field(default_factory=lambda: FIFOCache(maxsize=EVALUATION_CACHE))
     #: workers that evaluate the scenarios (:mod:`drillopt.optim.parallel`); None: this process
     pool: ScenarioPool | None = None
+    #: the lateral quantities computed (:func:`study_lateral`); None: none
+    lateral: LateralSettings | None = None
 
     @classmethod
     def from_study(
@@ -243,6 +274,7 @@ class ScenarioEvaluator:
         t_a, t_b = study.window
         win = Window(t_a, t_b, opts.dt)
         temps = study_temperatures(study)
+        lat = study_lateral(study, model)
         rule = (
             (lambda fc: nominal_scenarios(fc, case.hook_load.maximum))
             if nominal
@@ -252,7 +284,7 @@ class ScenarioEvaluator:
         if scheduler is not None or (workers is not None and workers > 1):
             # the workers build and compile the single-scenario Functions; nothing here
             spec = ScenarioSpec(
-                case, opts, (t_a, t_b), *temps[:2], compiler, *temps[2:], study.n_decisions
+                case, opts, (t_a, t_b), *temps[:2], compiler, *temps[2:], study.n_decisions, lat
             )
             pool = ScenarioPool(
                 spec,
@@ -263,6 +295,7 @@ class ScenarioEvaluator:
             )
         else:
             tau = dict(zip(("tau_torque", "tau_power"), temps[2:], strict=True))
+            tau["lateral"] = lat
             fun = quantity_function(rs, sym, win, *temps[:2], **tau)
             # forward sensitivities along the decisions (the chain rule through
             # dW_k(f_c) is in the seeds: see evaluate)
@@ -289,6 +322,7 @@ class ScenarioEvaluator:
             a_inner=float(case.sections[0].inner_area),
             build_time_s=time.perf_counter() - t0,
             pool=pool,
+            lateral=lat,
         )
 
     def evaluate(self, z: Sequence[float], derivatives: bool = True) -> Evaluation:
@@ -310,7 +344,10 @@ class ScenarioEvaluator:
         P[4:] = np.asarray(self.system.gains)[:, None]  # the case's (unused if ideal)
         P[list(idx_p)] = z[:, None]
         P[3] = sc.deviations
-        grads = {n: np.empty((K, d)) for n in SMOOTH}
+        # the lateral quantities not computed (NaN) are left out of the evaluation
+        skip = set(LATERAL_QUANTITIES) - set(self.lateral.names if self.lateral else ())
+        smooth = SMOOTH + tuple(n for n in LATERAL_SMOOTH if n not in skip)
+        grads = {n: np.empty((K, d)) for n in smooth}
         idx = {n: QUANTITIES.index(n) for n in grads}
         if derivatives:
             if self.pool is None and self.jac is None:
@@ -338,7 +375,7 @@ class ScenarioEvaluator:
         ev = Evaluation(
             z=z,
             scenarios=sc,
-            values={n: vals[:, i].copy() for i, n in enumerate(QUANTITIES)},
+            values={n: vals[:, i].copy() for i, n in enumerate(QUANTITIES) if n not in skip},
             gradients=grads if derivatives else None,
             critical_bit_force=self.crit(u),
             critical_bit_force_grad=self.crit.derivative(u),
@@ -361,6 +398,7 @@ __all__ = [
     "Evaluation",
     "ScenarioEvaluator",
     "study_critical_bit_force",
+    "study_lateral",
     "study_temperatures",
     "study_model",
 ]

@@ -26,7 +26,11 @@ One scenario is one run of the reduced model at p = (f_c, U_in, Omega, dW) (docs
   (W; w_top the top speed, Omega for an ideal top drive) at the temperature tau_P (W);
 - ``mse``: the window's mechanical specific energy (Teale 1965; docs/model.md section 11),
   (<WOB ROP> + <TOB w>) / (A_bit <ROP>) with the trapezoid means, as the run's
-  ``mean_mse_pa`` (Pa); differentiable where <ROP> > 0.
+  ``mean_mse_pa`` (Pa); differentiable where <ROP> > 0;
+- ``contact_force_max`` and ``von_mises_max`` (N, Pa) and their ``_smooth`` versions: the
+  largest contact force and von Mises stress over the window (:mod:`drillopt.optim.lateralq`),
+  computed only when a :class:`~drillopt.optim.lateralq.LateralSettings` asks for them (NaN
+  otherwise).
 
 The top drive's torque and speed are not defined at the initial state (no step): their series
 start at step max(first, 1), as the kernel's accumulators do.
@@ -49,6 +53,9 @@ from drillopt.dynamics.forces import bit_rock
 from drillopt.dynamics.kernel import chain
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem
 from drillopt.dynamics.system import N_PARAMETERS, ReducedSystem
+from drillopt.optim.lateralq import LATERAL_QUANTITIES, LateralSettings, with_lateral
+from drillopt.optim.lateralq import reduction as lateral_reduction
+from drillopt.optim.lateralq import step_function as lateral_step_function
 from drillopt.optim.limits import TAU_POWER, TAU_TORQUE
 from drillopt.optim.sensitivity import tangent_step
 
@@ -66,8 +73,10 @@ QUANTITIES = (
     "top_drive_power_max",
     "top_drive_power_max_smooth",
     "mse",
+    *LATERAL_QUANTITIES,
 )
-#: the differentiable ones (the solvers' constraint and objective functions)
+#: the differentiable ones (the solvers' constraint and objective functions); the lateral ones,
+#: computed only when asked, are :data:`drillopt.optim.lateralq.LATERAL_SMOOTH`
 SMOOTH = (
     "rop",
     "severity_smooth",
@@ -125,6 +134,7 @@ def quantity_function(
     chunk: int = 1000,
     tau_torque: float = TAU_TORQUE,
     tau_power: float = TAU_POWER,
+    lateral: LateralSettings | None = None,
 ) -> ca.Function:
     """The Function p (6) -> q (len(QUANTITIES)) of one scenario.
 
@@ -140,9 +150,12 @@ def quantity_function(
         Steps per call of the rollout inside the graph.
     tau_torque, tau_power : float
         Temperatures of the smooth maxima of the top-drive torque (N m) and power (W).
+    lateral : LateralSettings, optional
+        The lateral quantities to compute (:mod:`drillopt.optim.lateralq`); None: none (NaN).
     """
     n = rs.n
     _check(rs, window, (tau_speed, tau_force, tau_torque, tau_power))
+    lat = lateral if lateral is not None and lateral.active else None
     p = ca.MX.sym("p", N_PARAMETERS)
     out = sym.setup(p)
     consts, x = list(out[:-1]), out[-1]
@@ -152,12 +165,13 @@ def quantity_function(
     b_ax = ca.DM(rs.rows["bit_axial"]).T
     b_t = ca.DM(rs.rows["bit_torsion"]).T
     b_top = ca.DM(rs.rows["top_torsion"]).T
-    rops, ws, lams, tops, convs = [], [], [], [], []
+    rops, ws, lams, tops, convs, qs = [], [], [], [], [], []
     done = 0
     # the window's first sample (the state after step `first`; step 0 is x0)
     if window.first == 0:
         rops.append(ca.mtimes(b_ax, x[n : 2 * n]))
         ws.append(ca.mtimes(b_t, x[n : 2 * n]))
+        qs.append(x[:n])
     while done < N:
         X, lam, _, conv = roll(x, done * h, p, *consts)
         m = min(chunk, N - done)
@@ -168,6 +182,7 @@ def quantity_function(
             ws.append(ca.mtimes(b_t, V))
             lams.append(lam[:, lo:m])
             tops.append(ca.mtimes(b_top, V))
+            qs.append(X[:n, lo:m])
         convs.append(conv[:, :m])
         x = X[:, m - 1]
         done += m
@@ -177,7 +192,13 @@ def quantity_function(
     temps = (tau_speed, tau_force, tau_torque, tau_power)
     red = _reduction(rs, rop.numel(), lam.numel(), temps)
     q = red(rop, w, lam, top, ca.mmin(conv), p)
-    return ca.Function("scenario_quantities", [p], [q], ["p"], ["q"])
+    if lat is None:
+        q_lat = ca.DM.nan(len(LATERAL_QUANTITIES), 1)
+    else:
+        Q = ca.horzcat(*qs)
+        ex, sm = lateral_step_function(rs, lat).map(Q.size2())(Q, p)
+        q_lat = lateral_reduction(lat, Q.size2())(ex, sm)
+    return ca.Function("scenario_quantities", [p], [ca.vertcat(q, q_lat)], ["p"], ["q"])
 
 
 def _reduction(rs: ReducedSystem, ns: int, nt: int, temperatures: tuple) -> ca.Function:
@@ -229,6 +250,7 @@ def sensitivity_function(
     chunk: int = 1000,
     tau_torque: float = TAU_TORQUE,
     tau_power: float = TAU_POWER,
+    lateral: LateralSettings | None = None,
 ) -> ca.Function:
     """(p (6), p_dot (6 x D)) -> (q, dq (len(QUANTITIES) x D)) by forward sensitivities
     (p: :data:`drillopt.dynamics.system.PARAMETERS`).
@@ -241,10 +263,14 @@ def sensitivity_function(
     matrices depend on p); the window's reductions are differentiated forward at the end. A
     gradient w.r.t. the 3 decisions costs one augmented rollout, not a reverse sweep through
     every step. Same arguments as :func:`quantity_function`, plus the number of directions.
+    The lateral quantities' tangents come from the forward derivative of their per-step
+    Function at each step's state and its tangents
+    (:func:`drillopt.optim.lateralq.with_lateral`).
     """
     n, D = rs.n, int(directions)
     h = rs.options.dt
     _check(rs, window, (tau_speed, tau_force, tau_torque, tau_power))
+    lat = lateral if lateral is not None and lateral.active else None
     b_ax = ca.DM(rs.rows["bit_axial"]).T
     b_t = ca.DM(rs.rows["bit_torsion"]).T
     b_top = ca.DM(rs.rows["top_torsion"]).T
@@ -271,6 +297,10 @@ def sensitivity_function(
              ca.mtimes(b_ax, v1d), ca.mtimes(b_t, v1d), conv,
              lam, ca.densify(sens[1]), ca.mtimes(b_top, v1), ca.mtimes(b_top, v1d)],
         )  # fmt: skip
+    lat_step = None
+    if lat is not None:
+        lat_step = lateral_step_function(rs, lat)
+        aug = with_lateral(aug, lat_step, n, D)
     roll = chain(aug, chunk, 2, "sensitivity")
 
     p, p_dot = ca.MX.sym("p", N_PARAMETERS), ca.MX.sym("p_dot", N_PARAMETERS, D)
@@ -282,15 +312,24 @@ def sensitivity_function(
     series: dict[str, list] = {k: [] for k in ("rop", "w", "lam", "top")}
     tangents: dict[str, list] = {k: [] for k in series}
     convs = []
+    # the lateral maxima per step: exact, smooth, and the smooth ones' tangents (k x D steps)
+    lat_ser: dict[str, list] = {"e": [], "s": [], "sd": []}
     if window.first == 0:
         series["rop"].append(ca.mtimes(b_ax, x[n : 2 * n]))
         series["w"].append(ca.mtimes(b_t, x[n : 2 * n]))
         tangents["rop"].append(ca.mtimes(b_ax, x_d[n : 2 * n, :]).T)
         tangents["w"].append(ca.mtimes(b_t, x_d[n : 2 * n, :]).T)
+        if lat_step is not None:
+            e0, s0 = lat_step(x[:n], p)
+            lat_ser["e"].append(e0)
+            lat_ser["s"].append(s0)
+            lat_ser["sd"].append(lat_step.forward(D)(x[:n], p, e0, s0, x_d[:n, :], p_dot)[1])
     done = 0
     while done < N:
         tgrid = done * h + h * ca.DM(np.arange(1, chunk + 1)).T
-        X, Xd, R, W, Rd, Wd, C, L, Ld, T, Td = roll(x, x_d, tgrid, p, p_dot, *consts, *consts_d)
+        X, Xd, R, W, Rd, Wd, C, L, Ld, T, Td, *LAT = roll(
+            x, x_d, tgrid, p, p_dot, *consts, *consts_d
+        )
         m = min(chunk, N - done)
         lo = max(0, window.first - done - 1)  # columns j hold step done + 1 + j
         if lo < m:
@@ -298,6 +337,10 @@ def sensitivity_function(
                 series[k].append(val[:, lo:m])
                 # step k's D tangents sit at columns k D .. k D + D - 1: as D x steps
                 tangents[k].append(ca.reshape(tan[:, lo * D : m * D], D, m - lo))
+            if LAT:
+                lat_ser["e"].append(LAT[0][:, lo:m])
+                lat_ser["s"].append(LAT[1][:, lo:m])
+                lat_ser["sd"].append(LAT[2][:, lo * D : m * D])
         convs.append(C[:, :m])
         x, x_d = X, Xd
         done += m
@@ -311,6 +354,22 @@ def sensitivity_function(
     # seeds of the reduction: direction d's series side by side (1 x len D)
     seeds = [ca.reshape(tans[k].T, 1, a.numel() * D) for k, a in zip(vals, args, strict=True)]
     dq = red.forward(D)(*args, conv, p, q, *seeds, ca.MX.zeros(1, D), p_dot)
+    if lat is None:
+        # not computed: NaN, with the derivative of a constant (as the reverse-mode Jacobian
+        # of quantity_function gives it)
+        q_lat = ca.DM.nan(len(LATERAL_QUANTITIES), 1)
+        dq_lat = ca.DM.zeros(len(LATERAL_QUANTITIES), D)
+    else:
+        ex, sm = ca.horzcat(*lat_ser["e"]), ca.horzcat(*lat_ser["s"])
+        sd = ca.horzcat(*lat_ser["sd"])  # (k x D ns): step j's D tangents side by side
+        lred = lateral_reduction(lat, ex.size2())
+        q_lat = lred(ex, sm)
+        ns_lat, k = ex.size2(), ex.size1()
+        # the seeds of the reduction: direction d's k x ns tangents side by side (k x D ns)
+        sd_dirs = ca.horzcat(*(sd[:, d::D] for d in range(D)))
+        assert sd_dirs.size2() == ns_lat * D
+        dq_lat = lred.forward(D)(ex, sm, q_lat, ca.MX.zeros(k, ns_lat * D), sd_dirs)
+    q, dq = ca.vertcat(q, q_lat), ca.vertcat(dq, dq_lat)
     return ca.Function("scenario_sensitivities", [p, p_dot], [q, dq], ["p", "p_dot"], ["q", "dq"])
 
 

@@ -356,7 +356,10 @@ def out_of_sample(
         Plain data: E[ROP] and its standard error, P(severity > limit), P(WOBmax > f_c,cr), the
         hole-cleaning and pump margins, the largest top-drive torque and power and the
         probability that they exceed their limits' bounds times the rig's ratings, the mean
-        MSE, and the samples.
+        MSE, the largest contact force and the probability that it exceeds the
+        ``contact_force`` limit's bound, and the samples. The von Mises stress is not checked
+        out of sample: the Monte Carlo runs keep no states (docs/optimization.md "Lateral
+        limits").
     """
     from drillopt.uq.montecarlo import MonteCarloStudy, run_montecarlo
 
@@ -388,6 +391,7 @@ def out_of_sample(
     torque = met["max_top_drive_torque_n_m"][ok]
     power = met["max_top_drive_power_w"][ok]
     mse = met["mean_mse_pa"][ok]
+    contact = met["max_contact_force_n"][ok]
     rig = study.case.rig
     from drillopt.fe.fluid import fluid_state
 
@@ -432,11 +436,22 @@ def out_of_sample(
         "max_top_drive_power_w": float(power.max()),
         "p_top_drive_power": float(np.mean(power > pw.max * rig.rated_power)),
         "mean_mse_pa": float(mse.mean()),
+        "max_contact_force_n": float(contact.max()),
+        "p_contact_force": _p_over(study, "contact_force", contact),
         "rop_samples_m_per_s": rop.tolist(),
         "severity_samples": sev.tolist(),
         "wob_max_samples_n": wob.tolist(),
         "wall_time_s": time.perf_counter() - t0,
     }
+
+
+def _p_over(study: Study, name: str, samples: np.ndarray) -> float | None:
+    """P(sample > the study's bound of limit ``name``); None if the study has no such limit."""
+    try:
+        bound = study.limit(name).max
+    except KeyError:  # a study made in code with fewer limits
+        return None
+    return float(np.mean(samples > bound))
 
 
 def compare(
@@ -505,6 +520,8 @@ def compare(
             "pump_margin_pa": oos["pump_margin_pa"],
             "max_top_drive_torque_n_m": oos["max_top_drive_torque_n_m"],
             "mean_mse_pa": oos["mean_mse_pa"],
+            # the limits at their bounds at the optimum (Formulation.report)
+            "active_limits": list(res.report["active_limits"]),
             "solver_status": res.status,
             "solver_success": res.success,
             "in_sample": res.report,

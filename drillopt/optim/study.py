@@ -256,6 +256,9 @@ class Limit:
         Temperature of the smooth (log-sum-exp) max and min used by the gradient-based
         solvers: of the bit speed (rad/s) for stick-slip, of the weight-on-bit (N) for buckling;
         None for the other limits. Reports always show the exact quantity.
+    scf : float or None
+        The stress-concentration factor k_t >= 1 of the ``von_mises`` limit (1: the plain
+        tube); None for the other limits.
     """
 
     name: str
@@ -265,6 +268,7 @@ class Limit:
     beta: float | None = None
     eps: float | None = None
     smoothing: float | None = None
+    scf: float | None = None
 
 
 @dataclass(frozen=True)

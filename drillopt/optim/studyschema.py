@@ -396,6 +396,16 @@ def _limit_table(kind: LimitKind) -> Table:
             "number", "0.1", 0.1, "the probability of the chance constraint", lower=0.0, upper=1.0
         )
         rules = ('beta only with form = "cvar", eps only with form = "chance".',)
+    if f.scf:
+        spec["scf"] = _opt(
+            "number",
+            "1.0",
+            1.0,
+            "the stress-concentration factor k_t of the connections, on every stress "
+            "(docs/lateral.md section 6); 1: the plain tube",
+            lower=1.0,
+            lower_open=False,
+        )
     if f.smoothing_dimension is not None:
         smooth = (
             "the temperature of the smooth (log-sum-exp) max and min of the gradient-based solvers"
