@@ -40,9 +40,10 @@ def solve_text(r: dict, units: str = "si") -> str:
             quantity = report_unit(key).quantity
             lines.insert(-1, f"  top drive {label} {u(sp[key], quantity):8.4g} {u.unit(quantity)}")
     for name, v in rep["limits"].items():
+        # active: at its bound within 1e-3 (docs/optimization.md "Active limits")
         lines.append(
             f"  {name:12s} {v['form']:11s} {v['measure']:.4g} <= {v['bound']:.4g}: "
-            f"{'ok' if v['satisfied'] else 'VIOLATED'}"
+            f"{'ok' if v['satisfied'] else 'VIOLATED'}{', active' if v.get('active') else ''}"
         )
     if not r["success"] and r["best_feasible_z"] is not None:
         lines.append(f"  best feasible point seen (z, SI): {r['best_feasible_z']}")

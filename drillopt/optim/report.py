@@ -59,6 +59,9 @@ def compare_table(cmp: dict, units: str = "si") -> str:
             a, b = u(a, quantity), u(b, quantity)
             label = f"{label} ({u.unit(quantity)})"
         lines.append(f"| {label} | {fmt.format(a)} | {fmt.format(b)} |")
+    # the limits at their bounds at each optimum (docs/optimization.md "Active limits")
+    act = [", ".join(cmp[k].get("active_limits", [])) or "none" for k in ("nominal", "robust")]
+    lines.append(f"| active limits | {act[0]} | {act[1]} |")
     if "verification" in cmp:
         v = cmp["verification"]
         lines.append("")
