@@ -30,6 +30,7 @@ on the virtual machine: one warning per process for each cache folder, not one p
 from __future__ import annotations
 
 import errno
+import functools
 import hashlib
 import logging
 import os
@@ -140,6 +141,21 @@ def find_compiler() -> str | None:
     return None
 
 
+@functools.cache
+def compiler_family(cc: str) -> str:
+    """ "gcc", "clang" or "other": what ``cc --version`` says the compiler is."""
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return "other"
+    text = (out.stdout + out.stderr).lower()
+    if "clang" in text:
+        return "clang"
+    if "free software foundation" in text or "gcc" in text:
+        return "gcc"
+    return "other"
+
+
 def generate_code(fun: ca.Function) -> str:
     """C source of ``fun`` from CasADi's code generator."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -155,7 +171,12 @@ def generate_code(fun: ca.Function) -> str:
         return (Path(tmp) / name).read_text()
 
 
-def compiled(fun: ca.Function, compiler: str | None = "auto") -> CompiledFunction:
+def compiled(
+    fun: ca.Function,
+    compiler: str | None = "auto",
+    code: str | None = None,
+    flags: tuple[str, ...] = (),
+) -> CompiledFunction:
     """Compile ``fun`` to C (cached), or fall back to the virtual machine.
 
     A cached library is loaded only if its bytes match the checksum recorded when it was built
@@ -169,6 +190,12 @@ def compiled(fun: ca.Function, compiler: str | None = "auto") -> CompiledFunctio
         Any code-generatable Function.
     compiler : str or None
         "auto" finds one (:func:`find_compiler`); None forces the virtual machine.
+    code : str, optional
+        C source to compile instead of CasADi's generated code: it must define ``fun``'s name
+        with CasADi's calling convention and ``fun``'s signature (checked when it is loaded);
+        the fallback is still ``fun`` on the virtual machine.
+    flags : tuple of str
+        Compiler flags added to :data:`CFLAGS` (part of the cache key).
 
     Returns
     -------
@@ -178,8 +205,9 @@ def compiled(fun: ca.Function, compiler: str | None = "auto") -> CompiledFunctio
     if cc is None:
         return CompiledFunction(fun, "vm", reason="no C compiler found")
     t0 = time.perf_counter()
-    code = generate_code(fun)
-    salt = "\0".join([" ".join(CFLAGS), cc, machine_fingerprint(), ca.__version__])
+    code = generate_code(fun) if code is None else code
+    cflags = (*CFLAGS, *flags)
+    salt = "\0".join([" ".join(cflags), cc, machine_fingerprint(), ca.__version__])
     key = hashlib.sha256((code + "\0" + salt).encode()).hexdigest()[:32]
     root = _configured_root()
     lib = root / key / f"{fun.name()}.so"
@@ -191,7 +219,7 @@ def compiled(fun: ca.Function, compiler: str | None = "auto") -> CompiledFunctio
             return CompiledFunction(fn, "compiled", 0.0, True, str(lib))
     if root not in _UNWRITABLE:
         try:
-            return _build(fun, code, cc, root / key, t0)
+            return _build(fun, code, cc, root / key, t0, cflags)
         except OSError as err:
             note = f"; its library {lib} is unusable: {problem}" if problem else ""
             _UNWRITABLE[root] = f"{err}{note}"
@@ -207,7 +235,7 @@ def compiled(fun: ca.Function, compiler: str | None = "auto") -> CompiledFunctio
             spare,
         )
         try:
-            return _build(fun, code, cc, spare / key, t0)
+            return _build(fun, code, cc, spare / key, t0, cflags)
         except OSError as err:
             _UNWRITABLE[spare] = str(err)
     _warn_once(
@@ -320,7 +348,9 @@ def _remove(lib: Path) -> None:
     _record(lib).unlink(missing_ok=True)
 
 
-def _build(fun: ca.Function, code: str, cc: str, folder: Path, t0: float) -> CompiledFunction:
+def _build(
+    fun: ca.Function, code: str, cc: str, folder: Path, t0: float, cflags: tuple[str, ...] = CFLAGS
+) -> CompiledFunction:
     """The library of ``fun`` in the cache entry ``folder``: loaded if another process built it,
     else (re)built. Raises OSError when ``folder`` cannot be written."""
     lib = folder / f"{fun.name()}.so"
@@ -333,11 +363,17 @@ def _build(fun: ca.Function, code: str, cc: str, folder: Path, t0: float) -> Com
             if fn is not None:
                 return CompiledFunction(fn, "compiled", 0.0, True, str(lib))
             _remove(lib)
-        return _compile(fun, code, cc, lib, t0, problem)
+        return _compile(fun, code, cc, lib, t0, problem, cflags)
 
 
 def _compile(
-    fun: ca.Function, code: str, cc: str, lib: Path, t0: float, problem: str
+    fun: ca.Function,
+    code: str,
+    cc: str,
+    lib: Path,
+    t0: float,
+    problem: str,
+    cflags: tuple[str, ...] = CFLAGS,
 ) -> CompiledFunction:
     """Compile ``code`` into ``lib`` (the caller holds the entry's lock). ``problem`` says why a
     library that was there has been removed ("" if there was none)."""
@@ -348,7 +384,7 @@ def _compile(
     tmp_record = tmp.with_name(tmp.name + ".sha256")
     try:
         subprocess.run(
-            [cc, *CFLAGS, str(src), "-o", str(tmp), "-lm"],
+            [cc, *cflags, str(src), "-o", str(tmp), "-lm"],
             check=True,
             capture_output=True,
             text=True,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.dynamics.compile import CompiledFunction, compiled
+from drillopt.dynamics.compile import CompiledFunction, compiled, find_compiler
 from drillopt.dynamics.kernel import (
     ACCUMULATORS,
     DIVERGENCE_LIMIT,
@@ -31,6 +31,7 @@ from drillopt.dynamics.kernel import (
     window_metrics,
     window_steps,
 )
+from drillopt.dynamics.lanekernel import lane_flags, lane_kernel_code
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem
 from drillopt.dynamics.system import ReducedSystem
 
@@ -87,6 +88,19 @@ class EngineRun:
     wall_time_s: float
 
 
+#: the most lanes the "auto" choice takes (8 doubles: one AVX-512 register, two AVX ones;
+#: chosen by benchmarks/bench_throughput.py --lanes)
+LANES = 8
+
+
+def auto_lanes(batch: int) -> int:
+    """The lanes of a batch: the smallest power of two >= ``batch``, at most :data:`LANES`."""
+    lanes = 1
+    while lanes < min(int(batch), LANES):
+        lanes *= 2
+    return lanes
+
+
 class Engine:
     """The compiled batch kernel of a reduced system and the loop that drives it.
 
@@ -105,6 +119,13 @@ class Engine:
         :data:`~drillopt.dynamics.kernel.NODE_SERIES`, ``"state"``).
     compiler : str or None
         As in :func:`drillopt.dynamics.compile.compiled`.
+    lanes : int or "auto" or None
+        Lanes of the compiled kernel (:mod:`drillopt.dynamics.lanekernel`: the batch innermost,
+        vectorised): "auto" takes the smallest power of two >= ``batch``, at most
+        :data:`LANES` (None with the full nonlinear forces: the lane code would inline them
+        twice); None compiles CasADi's generated code of the kernel instead (the reference the
+        lane kernel is tested against). Without a compiler the kernel runs on
+        CasADi's virtual machine either way.
     """
 
     def __init__(
@@ -116,15 +137,33 @@ class Engine:
         chunk: int,
         series: tuple[str, ...],
         compiler: str | None = "auto",
+        lanes: int | str | None = "auto",
     ) -> None:
         self.system, self.symbolic, self.setup = rs, sym, setup
         self.batch, self.chunk = int(batch), int(chunk)
         self.series = tuple(series)
         t0 = time.perf_counter()
         self.kernel = batch_kernel(rs, sym, self.batch, self.chunk, self.series)
+        if lanes == "auto":
+            # the full nonlinear forces expanded into the lane code make it 6 x CasADi's code
+            # and its compile 40 x longer (seed case: 10.3 MB, 162 s against 1.7 MB, 3.7 s):
+            # CasADi's code calls them as one function instead
+            lanes = auto_lanes(self.batch) if sym.nonlinear is None else None
+        self.lanes = lanes
+        cc = find_compiler() if compiler == "auto" else compiler
+        code = None
+        if self.lanes is not None and cc is not None:
+            code = lane_kernel_code(rs, sym, self.kernel, int(self.lanes))
         self.build_time_s = time.perf_counter() - t0
-        self.compiled: CompiledFunction = compiled(self.kernel.chunk, compiler)
-        self.start: CompiledFunction = compiled(self.kernel.start, compiler)
+        if code is not None:
+            self.compiled: CompiledFunction = compiled(self.kernel.chunk, cc, code, lane_flags(cc))
+            if self.compiled.backend != "compiled":  # CasADi's code, before the VM
+                self.lanes = None
+                self.compiled = compiled(self.kernel.chunk, cc)
+        else:
+            self.lanes = None
+            self.compiled = compiled(self.kernel.chunk, cc)
+        self.start: CompiledFunction = compiled(self.kernel.start, cc)
 
     @property
     def backend(self) -> str:
@@ -282,4 +321,4 @@ class Engine:
         return out if (s in NODE_SERIES or s == "state") else out[..., 0]
 
 
-__all__ = ["FAILURE", "Engine", "EngineRun", "check_window"]
+__all__ = ["FAILURE", "LANES", "Engine", "EngineRun", "auto_lanes", "check_window"]

@@ -1,0 +1,143 @@
+/* drillopt lane kernel: the driver of the chunk (drillopt.dynamics.lanekernel fills in the name and the series).
+ * Blocks of L lanes of the batch; each block advances STEPS steps with its state nonzero-major
+ * (entry i of lane l at i*L+l); the per-column parts of the step are the lane_* functions above.
+ * Inputs and outputs are those of the CasADi chunk (kernel.batch_kernel), column-major. */
+EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, int mem) {
+  (void) iw; (void) w; (void) mem;
+  double X[N3*L], XK[N3*L], ACC[NA*L], ACC1[NA*L], ALIVE[L], ALIVE1[L], PP[NP*L], FC[NF*L];
+  double QT[N*L], VT[N*L], AL[N*L], LL[L], TL[L], AK[N*L], FK[N*L], AK2[N*L], FK2[N*L];
+  double ERR[L], DONE[L], ITS[L], CONV[L], S[L], LAM[L], X1[N3*L];
+  double LAT[NN*L], FN[NN*L], MLAT[L], MFN[L];
+  double OBS[N_SCALAR][L];
+  const double t0 = arg[3][0];
+  for (int b0 = 0; b0 < NB; b0 += L) {
+    /* the last block is padded with copies of its last column (results dropped) */
+    const int r = (NB - b0) < L ? (NB - b0) : L;
+    for (int l = 0; l < L; ++l) {
+      const int c = b0 + (l < r ? l : r - 1);
+      for (int i = 0; i < N3; ++i) X[i*L+l] = arg[0][c*N3+i];
+      for (int i = 0; i < NA; ++i) ACC[i*L+l] = arg[1][c*NA+i];
+      ALIVE[l] = arg[2][c];
+      for (int i = 0; i < NP; ++i) PP[i*L+l] = arg[4][c*NP+i];
+      for (int i = 0; i < NF; ++i) FC[i*L+l] = arg[6][c*NF+i];
+    }
+    for (int k = 0; k < STEPS; ++k) {
+      double t1 = t0 + HK[k];
+      {
+        const double* a[] = {X, &t1, PP, FC, arg[ARG_C], arg[ARG_K], arg[ARG_P], arg[ARG_PL]};
+        double* o[] = {QT, VT, AL, LL, TL};
+        lane_pre(a, o);
+      }
+      memcpy(AK, X + 2*N*L, sizeof(double)*N*L);
+      memset(FK, 0, sizeof(FK));
+      for (int l = 0; l < L; ++l) { DONE[l] = 1.0 - ALIVE[l]; ITS[l] = 0.0; }
+      for (int it = 0; it < MAX_ITER; ++it) {
+        int all_done = 1;
+        for (int l = 0; l < L; ++l) {
+          ITS[l] += 1.0 - DONE[l];
+          if (DONE[l] == 0) all_done = 0;
+        }
+        if (all_done) break;  /* the remaining iterations leave every lane as it is */
+        int use_free = 0;
+#if WITH_CONTACT
+        {
+          /* no lane can touch the wall: the contact-free body (the same bits) */
+          const double* a[] = {QT, AK};
+          double* o[] = {S};
+          lane_measure(a, o);
+          double m = -INFINITY;
+          for (int l = 0; l < L; ++l) m = (S[l] > m || m != m) ? S[l] : m;
+          use_free = m < FREE_BOUND;
+        }
+#endif
+        {
+          const double* a[] = {AK, FK, QT, VT, AL, arg[ARG_P], arg[ARG_PB], arg[ARG_G], PP,
+                               BODY_TLIN DONE};
+          double* o[] = {AK2, FK2, ERR};
+#if WITH_CONTACT
+          if (use_free) lane_body_free(a, o); else lane_body(a, o);
+#else
+          (void) use_free;
+          lane_body(a, o);
+#endif
+        }
+        memcpy(AK, AK2, sizeof(AK));
+        memcpy(FK, FK2, sizeof(FK));
+        for (int l = 0; l < L; ++l) DONE[l] = (DONE[l] != 0 || ERR[l] < TOL) ? 1.0 : 0.0;
+      }
+      {
+        const double* a[] = {QT, VT, AK, FK, LL, TL, PP, arg[ARG_PL]};
+        double* o[] = {X1, LAM};
+        lane_post(a, o);
+      }
+      for (int l = 0; l < L; ++l) CONV[l] = (DONE[l] != 0 && ALIVE[l] != 0) ? 1.0 : 0.0;
+      {
+        /* every lateral coordinate exactly zero: the lateral outputs are exactly zero */
+        double mx = -INFINITY;
+        for (int j = 0; j < N_LAT; ++j)
+          for (int l = 0; l < L; ++l) {
+            double v = fabs(X1[LAT_COLS[j]*L+l]);
+            mx = (v > mx || mx != mx) ? v : mx;
+          }
+        if (N_LAT == 0 || mx == 0) {
+          memset(LAT, 0, sizeof(LAT));
+          memset(FN, 0, sizeof(FN));
+          memset(MLAT, 0, sizeof(MLAT));
+          memset(MFN, 0, sizeof(MFN));
+        } else {
+          const double* a[] = {X1};
+          double* o[] = {LAT, FN, MLAT, MFN};
+          lane_lateral(a, o);
+        }
+      }
+      {
+        const double* a[] = {X1, X, LAM, ITS, CONV, ALIVE, &t1, PP, arg[5], ACC, MLAT, MFN};
+        double* o[3 + N_SCALAR] = {XK, ALIVE1, ACC1};
+        for (int j = 0; j < N_SCALAR; ++j) o[3 + j] = OBS[j];
+        lane_observe(a, o);
+      }
+      for (int l = 0; l < r; ++l) {
+        const int c = b0 + l;
+$writes
+      }
+      memcpy(X, XK, sizeof(X));
+      memcpy(ACC, ACC1, sizeof(ACC));
+      memcpy(ALIVE, ALIVE1, sizeof(ALIVE));
+    }
+    for (int l = 0; l < r; ++l) {
+      const int c = b0 + l;
+      if (res[0]) for (int i = 0; i < N3; ++i) res[0][c*N3+i] = X[i*L+l];
+      if (res[1]) for (int i = 0; i < NA; ++i) res[1][c*NA+i] = ACC[i*L+l];
+      if (res[2]) res[2][c] = ALIVE[l];
+    }
+  }
+  return 0;
+}
+
+/* CasADi's calling convention for an external Function */
+EXPORT int ${name}_checkout(void) { return 0; }
+EXPORT void ${name}_release(int mem) { (void) mem; }
+EXPORT void ${name}_incref(void) {}
+EXPORT void ${name}_decref(void) {}
+EXPORT casadi_int ${name}_n_in(void) { return N_IN; }
+EXPORT casadi_int ${name}_n_out(void) { return N_OUT; }
+EXPORT const char* ${name}_name_in(casadi_int i) {
+  return (i >= 0 && i < N_IN) ? NAMES_IN[i] : 0;
+}
+EXPORT const char* ${name}_name_out(casadi_int i) {
+  return (i >= 0 && i < N_OUT) ? NAMES_OUT[i] : 0;
+}
+EXPORT const casadi_int* ${name}_sparsity_in(casadi_int i) {
+  return (i >= 0 && i < N_IN) ? SP_IN[i] : 0;
+}
+EXPORT const casadi_int* ${name}_sparsity_out(casadi_int i) {
+  return (i >= 0 && i < N_OUT) ? SP_OUT[i] : 0;
+}
+EXPORT int ${name}_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw,
+                        casadi_int* sz_w) {
+  if (sz_arg) *sz_arg = N_IN;
+  if (sz_res) *sz_res = N_OUT;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
