@@ -1,8 +1,12 @@
 """Throughput of the rollout engine: one run against a realisation inside a lockstep batch.
 
-Run: ``python benchmarks/bench_throughput.py [--batches 1 4 8 16 32 64] [--draws 64]``
+Run: ``python benchmarks/bench_throughput.py [--batches 1 4 8 16 32 64] [--draws 64]
+[--kernels lanes casadi]``
 
-Prints, in one run (same process, warm code cache, one BLAS thread, one core):
+Prints, in one run (same process, warm code cache, one BLAS thread, one core), for each kernel
+asked (``lanes``: the lane kernel of :mod:`drillopt.dynamics.lanekernel`, the default;
+``casadi``: CasADi's generated code of the same kernel, the engine before the lane kernel,
+``DRILLOPT_KERNEL=casadi``):
 
 - a single 20 s seed run (:meth:`~drillopt.dynamics.simulation.Simulator.run`, a batch of one
   through the engine, all series of a Result), best of ``--repeat``;
@@ -35,12 +39,6 @@ TARGET_SINGLE_S = 0.060
 
 
 def main() -> None:
-    from drillopt.dynamics.simulation import simulator
-    from drillopt.dynamics.system import DynamicsOptions
-    from drillopt.io.casefile import load_case
-    from drillopt.reduced.model import build_model
-    from drillopt.uq.scenarios import ScenarioRunner
-
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batches", type=int, nargs="+", default=[1, 4, 8, 16, 32, 64])
     ap.add_argument("--draws", type=int, default=64)
@@ -48,7 +46,20 @@ def main() -> None:
     ap.add_argument("--t-end", type=float, default=20.0)
     ap.add_argument("--sigma", type=float, default=5e3)
     ap.add_argument("--eccentricity", type=float, default=0.0, help="collar eccentricity, m")
+    ap.add_argument("--kernels", nargs="+", default=["lanes"], choices=["lanes", "casadi"])
     args = ap.parse_args()
+    for kernel in args.kernels:
+        os.environ["DRILLOPT_KERNEL"] = kernel
+        measure(args, kernel)
+
+
+def measure(args: argparse.Namespace, kernel: str) -> None:
+    """The table of one kernel."""
+    from drillopt.dynamics.simulation import simulator
+    from drillopt.dynamics.system import DynamicsOptions
+    from drillopt.io.casefile import load_case
+    from drillopt.reduced.model import build_model
+    from drillopt.uq.scenarios import ScenarioRunner
 
     case = load_case("ritto2009")
     model = build_model(case)
@@ -97,7 +108,10 @@ def main() -> None:
             )
         )
 
-    print(f"# bench_throughput: ritto2009, {args.t_end:g} s runs, dt = {opts.dt} s, one core")
+    print(
+        f"# bench_throughput, {kernel} kernel: ritto2009, {args.t_end:g} s runs, "
+        f"dt = {opts.dt} s, one core"
+    )
     print_table(rows)
 
 

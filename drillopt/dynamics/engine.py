@@ -14,6 +14,7 @@ The same column gives the same bits whatever the batch it is in (tests/test_kern
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -124,7 +125,8 @@ class Engine:
         vectorised): "auto" takes the smallest power of two >= ``batch``, at most
         :data:`LANES` (None with the full nonlinear forces: the lane code would inline them
         twice); None compiles CasADi's generated code of the kernel instead (the reference the
-        lane kernel is tested against). Without a compiler the kernel runs on
+        lane kernel is tested against), as "auto" does when the environment variable
+        ``DRILLOPT_KERNEL`` is ``casadi``. Without a compiler the kernel runs on
         CasADi's virtual machine either way.
     """
 
@@ -144,6 +146,8 @@ class Engine:
         self.series = tuple(series)
         t0 = time.perf_counter()
         self.kernel = batch_kernel(rs, sym, self.batch, self.chunk, self.series)
+        if lanes == "auto" and os.environ.get("DRILLOPT_KERNEL", "") == "casadi":
+            lanes = None  # CasADi's code of the kernel (the reference of the benchmarks)
         if lanes == "auto":
             # the full nonlinear forces expanded into the lane code make it 6 x CasADi's code
             # and its compile 40 x longer (seed case: 10.3 MB, 162 s against 1.7 MB, 3.7 s):
