@@ -279,6 +279,7 @@ def map(  # the verb's name (``drillopt map``); this module does not use the bui
     samples: int = 0,
     seed: int = 0,
     batch: int | None = None,
+    stresses: bool = False,
     store: str | os.PathLike[str] | None = None,
     resume: bool = False,
     executor: str = "processes",
@@ -315,8 +316,12 @@ def map(  # the verb's name (``drillopt map``); this module does not use the bui
     seed : int
         Seed of the draws, stored with the results.
     batch : int, optional
-        Runs per batch (default: a WOB row, or equal parts of at most 32); the numbers do not
-        depend on it.
+        Runs per batch (default: a WOB row, or equal parts of at most 32, at most 8 with
+        ``stresses``); the numbers do not depend on it.
+    stresses : bool
+        Also every run's ``max_von_mises_pa``, ``max_von_mises_x_m``,
+        ``fatigue_damage_per_hour`` and ``fatigue_hot_spot_x_m``: those of ``drillopt simulate
+        --stresses`` at the setpoint, over the map's window (docs/lateral.md sections 6-7).
     store : path, optional
         Zarr directory the results stream to (default: in memory).
     resume : bool
@@ -367,6 +372,7 @@ def map(  # the verb's name (``drillopt map``); this module does not use the bui
         samples=samples,
         seed=seed,
         batch=batch,
+        stresses=stresses,
     )
     return run_map(
         study,

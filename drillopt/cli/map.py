@@ -45,12 +45,20 @@ of every cell draws its hook load with SeedSequence(seed, spawn_key=(k,)), as 'd
 montecarlo --seed' does (common random numbers across the cells): expected_<metric>
 (expected_rop_m_per_s, ...), p_stick_slip = P(severity > 0.5) and p_buckling = P(max WOB /
 f_c,cr > 1) over the completed realisations.
+With --stresses every run also gets the four figures of 'drillopt simulate --stresses' over the
+window (docs/lateral.md sections 6-7): max_von_mises_pa, max_von_mises_x_m (where, from the
+top), fatigue_damage_per_hour and fatigue_hot_spot_x_m (with samples their expected_ values);
+each run's states are kept in its worker for this (at most 8 runs per batch by default) and
+post-processed there, about 0.1 s per simulated second of the window (the rainflow counts),
+against a few ms per run without.
 The same seed gives the same numbers whatever --workers, --executor or --batch. The JSON holds
 each quantity once, in SI with its unit in the key; --units field gives the tables and the JSON
-in klbf, ft/h, rpm, gpm, psi and kft lbf (bit_force_klbf, mean_rop_ft_per_h, ...).
+in klbf, ft/h, rpm, gpm, psi and kft lbf (bit_force_klbf, mean_rop_ft_per_h,
+max_von_mises_psi, max_von_mises_x_ft, ...).
 
 heat maps (--plot-dir): severity.png, rop.png, wob_over_critical.png, top_drive_torque.png (and
-expected_rop.png, p_stick_slip.png with samples), each with the stick-slip boundary
+expected_rop.png, p_stick_slip.png with samples; von_mises.png, damage_rate.png with
+--stresses), each with the stick-slip boundary
 (severity = 0.5) and the buckling limit (max WOB / f_c,cr = 1) drawn.
 
 Batches stream to --store as they finish; after Ctrl-C or a killed process the same command
@@ -72,6 +80,7 @@ OPTION_OF = {
     "seed": "--seed",
     "batch": "--batch",
     "wob": "--wob",
+    "stresses": "--stresses",
 }
 
 
@@ -157,6 +166,10 @@ def text_report(r: dict, units: str = "si") -> str:
         table("max top-drive power", "max_top_drive_power_w", "power", "{:7.1f}")
     if "mean_mse_pa" in r["metrics"]:
         table("mean MSE", "mean_mse_pa", "pressure", "{:7.1f}" if u.system == "si" else "{:7.0f}")
+    if "max_von_mises_pa" in r["metrics"]:
+        fmt = "{:7.1f}" if u.system == "si" else "{:7.0f}"  # MPa or psi
+        table("max von Mises stress", "max_von_mises_pa", "pressure", fmt)
+        table("fatigue damage rate, 1/h", "fatigue_damage_per_hour", None, "{:7.1e}")
     if r["samples"]:
         table("E[ROP]", "expected_rop_m_per_s", "rate of penetration", "{:7.2f}")
         table(f"P(severity > {g['stick_slip_level']:g})", "p_stick_slip")
@@ -233,6 +246,7 @@ def _map(args: argparse.Namespace) -> int:
             samples=args.samples or 0,
             seed=args.seed,
             batch=args.batch,
+            stresses=args.stresses,
         )
     except ValueError as err:
         raise UnitError(option_message(err)) from err
@@ -315,9 +329,9 @@ def add_parser(sub: Any) -> None:
         help="operating map: stick-slip, ROP, torque and buckling over a WOB x rpm grid",
         description="The driller's operating map: every cell of a WOB x rpm grid simulated "
         "(the reduced nonlinear model, docs/model.md sections 6-7), per cell the stick-slip "
-        "severity, mean ROP, max WOB / f_c,cr, max top-drive torque and lateral contact force; "
-        "with a random hook load (docs/model.md section 8) their expectations and "
-        "P(severity > 0.5).",
+        "severity, mean ROP, max WOB / f_c,cr, max top-drive torque and lateral contact force "
+        "(with --stresses the max von Mises stress and fatigue damage rate); with a random hook "
+        "load (docs/model.md section 8) their expectations and P(severity > 0.5).",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -371,6 +385,12 @@ def add_parser(sub: Any) -> None:
         "--samples", type=int, metavar="N", help="random hook loads per cell; with --sigma"
     )
     s.add_argument("--seed", type=int, default=0, metavar="K", help="seed of the draws (default 0)")
+    s.add_argument(
+        "--stresses",
+        action="store_true",
+        help="also every run's max von Mises stress and fatigue damage rate, and where "
+        "(those of 'drillopt simulate --stresses', over --window; docs/lateral.md sections 6-7)",
+    )
     s.add_argument("--store", metavar="PATH", help="Zarr directory the results stream to")
     s.add_argument("--resume", action="store_true", help="continue the map in --store")
     s.add_argument("--plot-dir", metavar="DIR", help="write the heat maps (PNG) there")

@@ -200,6 +200,15 @@ def reduced_rows(points: StressPoints, phi: np.ndarray) -> np.ndarray:
     return np.einsum("pkd,dn->pkn", points.rows, phi)
 
 
+#: the figures of :meth:`StringStresses.summary`, in its order (``simulate --stresses`` and the
+#: columns of ``map --stresses``)
+SUMMARY_KEYS = (
+    "max_von_mises_pa",
+    "max_von_mises_x_m",
+    "fatigue_damage_per_hour",
+    "fatigue_hot_spot_x_m",
+)
+
 #: material angles around the circumference at which the fibre stress is followed for fatigue
 FATIGUE_ANGLES = 8
 
@@ -241,7 +250,7 @@ class StringStresses:
     series: dict
 
     def summary(self) -> dict:
-        """The figures ``simulate --json`` reports: ``max_von_mises_pa``,
+        """The figures ``simulate --json`` reports (:data:`SUMMARY_KEYS`): ``max_von_mises_pa``,
         ``max_von_mises_x_m``, ``fatigue_damage_per_hour``, ``fatigue_hot_spot_x_m``."""
         i = int(np.argmax(self.max_von_mises))
         j = int(np.argmax(self.damage_per_hour))
@@ -294,18 +303,64 @@ def run_stresses(
     bending gives one cycle of range 2 sigma_b per revolution; its rainflow damage is taken at
     :data:`FATIGUE_ANGLES` angles and the worst kept.
     """
-    from drillopt.lateral.fatigue import SNCurve, damage_rate_per_hour
-    from drillopt.reduced.prestress import true_axial_force
-
     if "q" not in result.dataset:
         raise ValueError(
             "result: got a run without its states, expected one simulated with "
             "keep_states=True (the series 'q')"
         )
+    return modal_stresses(
+        np.asarray(result["q"]),
+        result.time,
+        model,
+        result.attrs["bit_force_n"],
+        result.attrs["inlet_velocity_m_per_s"],
+        window,
+        nodes,
+        scf,
+        curve,
+    )
+
+
+def modal_stresses(
+    q: np.ndarray,
+    time: np.ndarray,
+    model,
+    bit_force: float,
+    inlet_velocity: float,
+    window: tuple[float, float] | None = None,
+    nodes: tuple[int, ...] = (),
+    scf: float = 1.0,
+    curve=None,
+) -> StringStresses:
+    """The stresses along the string from a run's modal coordinates (what :func:`run_stresses`
+    computes, without a Result: the operating map's workers call it on the engine's states).
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        (T, n) the modal coordinates q at the samples ``time`` (the first n columns of the
+        engine's state, :class:`drillopt.dynamics.engine.EngineRun`).
+    time : numpy.ndarray
+        (T,) their times (s), increasing.
+    model : drillopt.reduced.model.Model
+        The model the run was made on (its basis phi, FE model and prestress).
+    bit_force, inlet_velocity : float
+        The run's f_c (N) and U_i (m/s): the prestress's true axial force at them.
+    window, nodes, scf, curve
+        As in :func:`run_stresses`.
+
+    Returns
+    -------
+    StringStresses
+        The same numbers, bit for bit, as :func:`run_stresses` of the Result of this run.
+    """
+    from drillopt.lateral.fatigue import SNCurve, damage_rate_per_hour
+    from drillopt.reduced.prestress import true_axial_force
+
     if not (np.isfinite(scf) and scf >= 1.0):
         raise ValueError(f"scf: got {scf!r}, expected a stress-concentration factor >= 1")
     curve = SNCurve() if curve is None else curve
-    t = result.time
+    t = np.asarray(time, float)
     t_a, t_b = (float(t[0]), float(t[-1])) if window is None else map(float, window)
     sel = (t >= t_a - 1e-12) & (t <= t_b + 1e-12)
     if sel.sum() < 2:
@@ -313,12 +368,12 @@ def run_stresses(
             f"window: got [{t_a}, {t_b}] s, expected at least two samples of the run "
             f"[{t[0]}, {t[-1]}] s"
         )
-    q = np.asarray(result["q"])[sel].T  # (n, T)
+    q = np.asarray(q, float)[sel].T  # (n, T)
     fe = model.fe
     pts = stress_points(fe.mesh, shear=model.reduced.shear)
     strains = np.einsum("pkn,nt->pkt", reduced_rows(pts, model.reduced.phi), q)
-    fluid = fe.fluid(result.attrs["inlet_velocity_m_per_s"])
-    n_true = true_axial_force(fe, result.attrs["bit_force_n"], fluid).ravel()  # (2 e + end)
+    fluid = fe.fluid(inlet_velocity)
+    n_true = true_axial_force(fe, bit_force, fluid).ravel()  # (2 e + end)
     ea, gj, ei = pts.young * pts.area, pts.shear * pts.polar_inertia, pts.young * pts.inertia
     axial = n_true[:, None] + ea[:, None] * strains[:, 0]
     torque = gj[:, None] * strains[:, 1]
@@ -377,8 +432,10 @@ def run_stresses(
 __all__ = [
     "FATIGUE_ANGLES",
     "STRAINS",
+    "SUMMARY_KEYS",
     "StressPoints",
     "StringStresses",
+    "modal_stresses",
     "point_stresses",
     "reduced_rows",
     "run_stresses",

@@ -1,5 +1,6 @@
 """Operating maps (``drillopt map``): every cell of a WOB x rpm grid simulated, with the
-stick-slip severity, ROP, top-drive torque, buckling measure and contact force of each, and with a
+stick-slip severity, ROP, top-drive torque, buckling measure and contact force of each (with
+``stresses`` also its max von Mises stress and fatigue damage rate), and with a
 random hook load their expectations and the probability of stick-slip; the grid's axes, the map
 (study, store, workers, run on the executors of :mod:`drillopt.uq.executors`), its result and
 its heat maps.
@@ -35,6 +36,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "critical_bit_force",
             "default_batch",
             "engine_metric_names",
+            "map_metric_names",
         ],
         "worker": [
             "MapBatch",

@@ -129,7 +129,9 @@ def plot_map(
 
     ``severity.png``, ``rop.png`` (mean ROP, m/h), ``wob_over_critical.png`` and
     ``top_drive_torque.png`` (kN m) of the nominal runs; ``top_drive_power.png`` (kW) if the
-    engine reports ``max_top_drive_power_w``; with samples ``expected_rop.png`` (E[ROP], m/h) and
+    engine reports ``max_top_drive_power_w``; with stresses ``von_mises.png`` (max von Mises
+    stress, MPa) and ``damage_rate.png`` (log10 of the fatigue damage rate per hour; a rate of 0
+    is left blank); with samples ``expected_rop.png`` (E[ROP], m/h) and
     ``p_stick_slip.png`` (P(severity > level)). A rated torque (N m) or power (W) draws its
     contour on the torque or power map (and on the others, as a limit of the operating area).
     """
@@ -180,6 +182,14 @@ def plot_map(
                 "plasma",
             )
         )
+    if "max_von_mises_pa" in names:
+        vm = result.nominal("max_von_mises_pa") / 1e6
+        figures.append(("von_mises", vm, "max von Mises stress (MPa)", "inferno"))
+        rate = result.nominal("fatigue_damage_per_hour")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log_rate = np.where(rate > 0, np.log10(np.where(rate > 0, rate, 1.0)), np.nan)
+        label = "log10 fatigue damage rate (1/h)"
+        figures.append(("damage_rate", log_rate, label, "inferno"))
     if result.samples:
         figures.append(
             ("expected_rop", result.expected("mean_rop_m_per_h"), "E[ROP] (m/h)", "viridis")

@@ -7,7 +7,9 @@ run k + 1: realisation k). :meth:`MapResult.cells` gives the figures a driller r
 - the nominal run's metrics, every one the engine returns (``stick_slip_severity``,
   ``mean_rop_m_per_s``, ``mean_rop_m_per_h``, ``max_top_drive_torque_n_m``,
   ``max_contact_force_n``, ...) and ``max_wob_over_critical`` = max WOB / f_c,cr(U_i), the
-  buckling measure of docs/optimization.md "Limits";
+  buckling measure of docs/optimization.md "Limits"; with stresses (``MapStudy.stresses``) also
+  those of ``simulate --stresses`` (``max_von_mises_pa``, ``max_von_mises_x_m``,
+  ``fatigue_damage_per_hour``, ``fatigue_hot_spot_x_m``; a map without them has no such keys);
 - with samples, over the realisations that ran to the end: ``expected_<metric>`` for every metric
   (the ``mean_`` of a time mean dropped: ``expected_rop_m_per_s`` is E[mean ROP]),
   ``p_stick_slip`` = P(severity > :data:`~drillopt.maps.study.STICK_SLIP_LEVEL`),

@@ -51,7 +51,15 @@ def runtime(study: MapStudy, compiler: str | None) -> MapRuntime:
     keep = {k: spec[k] for k in ("case", "options")}
     keep["compiler"] = compiler
     key = hashlib.sha256(json.dumps(keep, sort_keys=True).encode()).hexdigest()[:32]
-    return MapRuntime(key, study.case, study.options, study.batch_size, study.window, compiler)
+    return MapRuntime(
+        key,
+        study.case,
+        study.options,
+        study.batch_size,
+        study.window,
+        compiler,
+        study.stresses,
+    )
 
 
 def run_jobs(

@@ -4,7 +4,9 @@ Layout (Zarr v3 group, readable with ``xarray.open_zarr``): attrs ``drillopt_map
 plain-data spec, :meth:`drillopt.maps.study.MapStudy.spec`), ``map_key`` (its hash) and
 ``critical_bit_force_n``; arrays ``bit_force`` (wob), ``rotary_speed`` (rpm),
 ``hook_load_deviation`` and ``hook_load`` (wob, run), and per run ``status``, ``failure_time``
-and one ``metric_<name>`` per window metric of the engine (wob, rpm, run); ``row_compute_time``
+and one ``metric_<name>`` per window metric of the engine (wob, rpm, run), and with stresses
+one per figure of :data:`drillopt.lateral.stress.SUMMARY_KEYS` (``metric_max_von_mises_pa``,
+...; the spec's ``metrics`` lists them all, and its ``stresses`` is True); ``row_compute_time``
 (wob) sums the wall time of the batches of each row. Run 0 of a cell is the nominal hook load,
 run k + 1 realisation k.
 
@@ -23,7 +25,7 @@ import os
 
 import numpy as np
 
-from drillopt.maps.study import MapStudy, engine_metric_names
+from drillopt.maps.study import MapStudy
 from drillopt.maps.worker import MapBatch
 from drillopt.uq.scenarios import STATUS
 from drillopt.uq.store import differing_fields, open_group
@@ -91,7 +93,7 @@ def create_map_arrays(group, study: MapStudy) -> None:
     arr("hook_load", (n_w, R), (n_w, R), "f8", np.nan, ("wob", "run"), "N")[:] = hook
     arr("status", *cell[:2], "i1", STATUS["not run"], cell[2])
     arr("failure_time", *cell[:2], "f8", np.nan, cell[2], "s")
-    for name in engine_metric_names(study.options.dt):
+    for name in study.metric_names:
         arr(f"metric_{name}", *cell[:2], "f8", np.nan, cell[2])
     arr("row_compute_time", (n_w,), (n_w,), "f8", 0.0, ("wob",), "s")
 
@@ -100,7 +102,7 @@ def write_map_batch(group, study: MapStudy, out: MapBatch) -> None:
     """Write one batch; its ``status`` entries last (they mark it done)."""
     j, r = study.column_cell(out.columns)
     i = np.full(j.shape, out.row)
-    for name in engine_metric_names(study.options.dt):
+    for name in study.metric_names:
         group[f"metric_{name}"].vindex[i, j, r] = out.metrics[name]
     group["failure_time"].vindex[i, j, r] = out.failure_time
     wall = group["row_compute_time"]

@@ -46,6 +46,10 @@ STICK_SLIP_LEVEL = float(STICK_SLIP.file.max)
 BUCKLING_LEVEL = float(BUCKLING.file.max)
 #: largest batch the default batching makes (a longer row is cut into equal batches)
 MAX_AUTO_BATCH = 32
+#: largest batch the default batching makes for a map with stresses: each run's states are kept
+#: in the worker until the batch ends (3n doubles per step, 7.7 MB per 20 s run of the seed's
+#: 32 modes at dt = 2 ms), and the post-processing, not the kernel, sets the time per run
+MAX_STRESS_BATCH = 8
 
 
 def engine_metric_names(dt: float) -> tuple[str, ...]:
@@ -59,11 +63,21 @@ def engine_metric_names(dt: float) -> tuple[str, ...]:
     return tuple(names)
 
 
-def default_batch(columns: int) -> int:
+def default_batch(columns: int, largest: int = MAX_AUTO_BATCH) -> int:
     """Columns per batch when none is given: a whole row of ``columns`` if it has at most
-    :data:`MAX_AUTO_BATCH`, else the row cut into equal batches of at most that many."""
-    parts = -(-columns // MAX_AUTO_BATCH)
+    ``largest`` (:data:`MAX_AUTO_BATCH`, or :data:`MAX_STRESS_BATCH` for a map with stresses),
+    else the row cut into equal batches of at most that many."""
+    parts = -(-columns // int(largest))
     return -(-columns // parts)
+
+
+def map_metric_names(dt: float, stresses: bool = False) -> tuple[str, ...]:
+    """The per-run figures of a map: the engine's window metrics (:func:`engine_metric_names`)
+    and, with ``stresses``, those of ``simulate --stresses``
+    (:data:`drillopt.lateral.stress.SUMMARY_KEYS`)."""
+    from drillopt.lateral.stress import SUMMARY_KEYS
+
+    return engine_metric_names(dt) + (tuple(SUMMARY_KEYS) if stresses else ())
 
 
 @dataclass(frozen=True)
@@ -94,6 +108,11 @@ class MapStudy:
     batch : int, optional
         Columns per kernel batch (default :func:`default_batch` of a row). It does not change
         the numbers, so it is not part of :meth:`key`.
+    stresses : bool
+        Also the stresses and fatigue of every run (the figures of ``simulate --stresses``:
+        max von Mises stress and where, the fatigue damage rate and its hot spot, over the
+        window; docs/lateral.md sections 6-7). Part of :meth:`key` when True; a map without
+        them has the spec (and the key) it had before the option existed.
     """
 
     case: Case
@@ -106,6 +125,7 @@ class MapStudy:
     samples: int = 0
     seed: int = 0
     batch: int | None = None
+    stresses: bool = False
 
     def __post_init__(self) -> None:
         for name in ("bit_forces", "rotary_speeds"):
@@ -146,6 +166,31 @@ class MapStudy:
         if self.window is not None:
             t_end = self.options.n_steps * self.options.dt
             object.__setattr__(self, "window", check_window(self.window, t_end))
+        if not isinstance(self.stresses, (bool, np.bool_)):
+            raise ValueError(f"stresses: got {self.stresses!r}, expected True or False")
+        object.__setattr__(self, "stresses", bool(self.stresses))
+        if self.stresses:
+            self.check_stress_window()
+
+    def check_stress_window(self) -> None:
+        """The window of the stresses holds two saved steps at least (the rainflow count of
+        :func:`drillopt.lateral.stress.modal_stresses` needs a history), checked before any run.
+
+        Raises
+        ------
+        ValueError
+            Naming ``window``, its ends and the time step.
+        """
+        o = self.options
+        t = np.arange(o.n_steps + 1) * o.dt
+        t_a, t_b = (float(t[0]), float(t[-1])) if self.window is None else self.window
+        inside = int(((t >= t_a - 1e-12) & (t <= t_b + 1e-12)).sum())
+        if inside < 2:
+            raise ValueError(
+                f"window: got [{t_a:g}, {t_b:g}] s with stresses, expected a window that holds "
+                f"at least two steps of dt = {o.dt:g} s (it holds {inside}): the stresses' "
+                "fatigue counts the cycles of a history"
+            )
 
     # -- the grid ----------------------------------------------------------------------------
     @property
@@ -171,8 +216,17 @@ class MapStudy:
 
     @property
     def batch_size(self) -> int:
-        """Columns per batch (``batch`` or :func:`default_batch`)."""
-        return int(self.batch) if self.batch is not None else default_batch(self.row_columns)
+        """Columns per batch (``batch`` or :func:`default_batch`, at most
+        :data:`MAX_STRESS_BATCH` with stresses)."""
+        if self.batch is not None:
+            return int(self.batch)
+        largest = MAX_STRESS_BATCH if self.stresses else MAX_AUTO_BATCH
+        return default_batch(self.row_columns, largest)
+
+    @property
+    def metric_names(self) -> tuple[str, ...]:
+        """The per-run figures stored for every run (:func:`map_metric_names`)."""
+        return map_metric_names(self.options.dt, self.stresses)
 
     def batches(self) -> list[tuple[int, np.ndarray]]:
         """Every batch as (row i, the row's column indices): rows in order, each cut into
@@ -210,8 +264,10 @@ class MapStudy:
     # -- identity ----------------------------------------------------------------------------
     def spec(self) -> dict[str, Any]:
         """The study as JSON-friendly plain data (:meth:`from_spec` inverts it); with the names
-        of the engine's metrics, so that a store written by another engine is not resumed."""
-        return {
+        of the per-run figures (the engine's metrics, and the stresses'), so that a store written
+        by another engine is not resumed. ``stresses`` is there only when True (the spec of a
+        map without them is that of the maps before the option)."""
+        spec = {
             "map_store_version": MAP_STORE_VERSION,
             "case": case_to_dict(self.case),
             "bit_forces_n": list(self.bit_forces),
@@ -222,8 +278,11 @@ class MapStudy:
             "sigma_n": None if self.sigma is None else float(self.sigma),
             "samples": int(self.samples),
             "seed": int(self.seed),
-            "metrics": list(engine_metric_names(self.options.dt)),
+            "metrics": list(self.metric_names),
         }
+        if self.stresses:
+            spec["stresses"] = True
+        return spec
 
     @classmethod
     def from_spec(cls, spec: dict[str, Any], batch: int | None = None) -> MapStudy:
@@ -238,6 +297,7 @@ class MapStudy:
             samples=spec["samples"],
             seed=spec["seed"],
             batch=batch,
+            stresses=bool(spec.get("stresses", False)),
         )
 
     def key(self) -> str:
@@ -279,10 +339,12 @@ __all__ = [
     "BUCKLING_LEVEL",
     "MAP_STORE_VERSION",
     "MAX_AUTO_BATCH",
+    "MAX_STRESS_BATCH",
     "STICK_SLIP_LEVEL",
     "MapStudy",
     "check_bit_forces",
     "critical_bit_force",
     "default_batch",
     "engine_metric_names",
+    "map_metric_names",
 ]

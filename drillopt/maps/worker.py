@@ -4,6 +4,13 @@ Kept apart from :mod:`drillopt.maps.run` so that a worker imports only the dynam
 builds its engine once (:func:`engine`) and keeps it for the next batches: the lockstep kernel
 of :mod:`drillopt.dynamics.kernel` for ``batch`` columns, with no per-step series (a map keeps
 the window metrics of each run only).
+
+With ``stresses`` the engine also returns every column's state at every step ((b, T, 3n)
+doubles: 7.7 MB per 20 s run of the seed's 32 modes at dt = 2 ms, a batch of at most
+:data:`drillopt.maps.study.MAX_STRESS_BATCH` runs); the worker turns each run's modal
+coordinates into the four figures of ``simulate --stresses``
+(:func:`drillopt.lateral.stress.modal_stresses` over the map's window, k_t = 1, the default S-N
+curve; docs/lateral.md sections 6-7) and drops the states: four numbers per run leave it.
 """
 
 from __future__ import annotations
@@ -13,16 +20,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.dynamics.engine import Engine
+from drillopt.dynamics.engine import Engine, EngineRun
 from drillopt.dynamics.simulation import Simulator, simulator
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.case import Case
+from drillopt.lateral.stress import SUMMARY_KEYS, modal_stresses
 
 
 @dataclass(frozen=True)
 class MapRuntime:
     """What a worker needs to build its engine (picklable); ``key`` names its simulator (the
-    case, the options and the compiler)."""
+    case, the options and the compiler); ``stresses``: the engine keeps the states and each
+    run gets the figures of :data:`~drillopt.lateral.stress.SUMMARY_KEYS` (module docstring)."""
 
     key: str
     case: Case
@@ -30,6 +39,7 @@ class MapRuntime:
     batch: int
     window: tuple[float, float] | None
     compiler: str | None
+    stresses: bool = False
 
 
 @dataclass
@@ -43,7 +53,8 @@ class MapBatch:
     columns : numpy.ndarray
         (b,) the row's column indices j (1 + S) + r.
     metrics : dict
-        name -> (b,) window metrics of every run, as the engine returns them (NaN for a run
+        name -> (b,) window metrics of every run, as the engine returns them, and with
+        stresses the figures of :data:`~drillopt.lateral.stress.SUMMARY_KEYS` (NaN for a run
         that failed).
     status : numpy.ndarray
         (b,) 0 ok, 1 diverged, 2 not converged (int8).
@@ -62,10 +73,10 @@ class MapBatch:
 
 
 #: this process' simulators (by the key of the case, options and compiler) and engines (by that
-#: key and the batch size), built on first use; a few are kept (a map resumed with another
-#: batch size reuses its simulator)
+#: key, the batch size and whether they keep the states), built on first use; a few are kept (a
+#: map resumed with another batch size reuses its simulator)
 SIMULATORS: dict[str, Simulator] = {}
-ENGINES: dict[tuple[str, int], Engine] = {}
+ENGINES: dict[tuple[str, int, bool], Engine] = {}
 KEEP = 4
 
 
@@ -79,13 +90,55 @@ def engine(rt: MapRuntime) -> tuple[Simulator, Engine]:
             rt.case, rt.options, compiler=rt.compiler, compile_rollout=False
         )
     sim = SIMULATORS[rt.key]
-    if (rt.key, rt.batch) not in ENGINES:
+    which = (rt.key, rt.batch, bool(rt.stresses))
+    if which not in ENGINES:
         if len(ENGINES) >= KEEP:
             ENGINES.clear()
-        ENGINES[rt.key, rt.batch] = Engine(
-            sim.system, sim.symbolic, sim.setup, rt.batch, sim.chunk, (), rt.compiler
+        series = ("state",) if rt.stresses else ()
+        ENGINES[which] = Engine(
+            sim.system, sim.symbolic, sim.setup, rt.batch, sim.chunk, series, rt.compiler
         )
-    return sim, ENGINES[rt.key, rt.batch]
+    return sim, ENGINES[which]
+
+
+def run_stress_figures(
+    sim: Simulator, run: EngineRun, P: np.ndarray, window: tuple[float, float] | None
+) -> dict[str, np.ndarray]:
+    """The figures of ``simulate --stresses`` of every column of a batch run with its states.
+
+    Parameters
+    ----------
+    sim : Simulator
+        The worker's simulator (its model: the basis, the FE model and the prestress).
+    run : EngineRun
+        The batch's run, with the series ``state`` ((b, T, 3n), every step).
+    P : numpy.ndarray
+        (b, 4+) the columns' parameter rows (f_c, U_in, ...).
+    window : tuple of float, optional
+        The map's window (s); the whole run by default, as ``simulate --stresses``.
+
+    Returns
+    -------
+    dict
+        name -> (b,) for the names of :data:`~drillopt.lateral.stress.SUMMARY_KEYS`; NaN for a
+        run that failed. Each column's numbers are those of
+        :func:`drillopt.lateral.stress.run_stresses` of its Result: the same modal coordinates,
+        times (step index times dt) and setpoint.
+    """
+    states = run.series["state"]
+    b, steps = states.shape[:2]
+    n = sim.system.n
+    time = np.arange(steps) * sim.system.options.dt  # the Result's time (Simulator._result)
+    out = {k: np.full(b, np.nan) for k in SUMMARY_KEYS}
+    for c in range(b):
+        if run.status[c] != 0:
+            continue
+        figures = modal_stresses(
+            states[c, :, :n], time, sim.model, float(P[c, 0]), float(P[c, 1]), window
+        ).summary()
+        for k in SUMMARY_KEYS:
+            out[k][c] = figures[k]
+    return out
 
 
 def init_map_worker(rt: MapRuntime) -> None:
@@ -111,11 +164,14 @@ def run_map_batch(
         ]
     )
     run = eng.run(P, window=rt.window, stop_on_nonconvergence=sim.stop_on_nonconvergence)
+    metrics = {k: np.asarray(v, float) for k, v in run.metrics.items()}
+    if rt.stresses:
+        metrics.update(run_stress_figures(sim, run, P, rt.window))  # the states stay here
     h = sim.system.options.dt
     return b, MapBatch(
         row=int(row),
         columns=np.asarray(columns),
-        metrics={k: np.asarray(v, float) for k, v in run.metrics.items()},
+        metrics=metrics,
         status=run.status.astype(np.int8),
         failure_time=np.where(run.failure_step >= 0, run.failure_step * h, np.nan),
         wall_time_s=time.perf_counter() - t0,
@@ -130,4 +186,5 @@ __all__ = [
     "engine",
     "init_map_worker",
     "run_map_batch",
+    "run_stress_figures",
 ]
