@@ -172,7 +172,9 @@ def commands(folder: Path, full: bool) -> dict[str, list[str]]:
 def capture(exe: str, full: bool, only: list[str] | None = None) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        env = dict(os.environ, DRILLOPT_CACHE_DIR=str(folder / "codegen"), MPLBACKEND="Agg")
+        # the caller's code cache if it names one (the test session's), else a fresh one
+        cache = os.environ.get("DRILLOPT_CACHE_DIR") or str(folder / "codegen")
+        env = dict(os.environ, DRILLOPT_CACHE_DIR=cache, MPLBACKEND="Agg")
         env.pop("DRILLOPT_NO_COMPILE", None)
         out = {}
         for name, args in commands(folder, full).items():

@@ -3,7 +3,9 @@
 - every SX operation the emitter knows, on L lanes, against CasADi's virtual machine, NaN and
   infinities included (the selects, fmin / fmax, the truth values);
 - the compiled lane kernel against the same kernel on CasADi's virtual machine: every series
-  and metric the same bits (the seed run, impacts with the unbalance, a controlled top drive);
+  and metric the same bits (impacts with the unbalance, a controlled top drive; the seed run's
+  lane kernel is every other test's default engine, against the stored references in
+  test_acceptance.py);
   with the full nonlinear forces (slow tier) against CasADi's compiled code within 1e-13 (their
   MX wrapper is expanded to SX: the same operations regrouped);
 - a column gets the same bits alone (1 lane) and in any block (4 or 8 lanes, padded).
@@ -180,8 +182,8 @@ def _same_runs(a, b, j=slice(None), k=slice(None)):
 @needs_cc
 @pytest.mark.parametrize(
     "opts",
-    [DynamicsOptions(t_end=0.4), DynamicsOptions(t_end=0.4, top_drive="soft")],
-    ids=["seed", "soft-top-drive"],
+    [DynamicsOptions(t_end=0.4, top_drive="soft")],
+    ids=["soft-top-drive"],
 )
 def test_lane_kernel_equals_the_casadi_kernel_bit_for_bit(seed_model, opts):
     """A padded block (5 columns on 8 lanes): every series and metric of the same kernel on
