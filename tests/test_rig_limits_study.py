@@ -1,0 +1,98 @@
+"""studies/rig_limits.py and .toml (issue 13 item 7; docs/optimization.md "The rig's limits set
+the speed"): the study file loads with its light rig and every limit it names; the script's
+``--quick`` run (1.5 s runs, 2 scenarios, 8 COBYQA evaluations, CasADi's virtual machine) writes
+its table, figures and a plain-data JSON whose optima report their active limits; its output
+folder is checked before any work. The full study is the slow test."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "studies" / "rig_limits.py"
+STUDY = ROOT / "studies" / "rig_limits.toml"
+ON = ("stick_slip", "buckling", "hole_cleaning", "top_drive_torque", "top_drive_power", "von_mises")
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("rig_limits_study", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_study_file_has_the_light_rig_and_every_limit():
+    from drillopt.optim.studyfile import load_study
+
+    s = load_study(STUDY)
+    assert s.case.rig.rated_power == pytest.approx(100 * 745.69987158227022)  # 100 hp
+    assert s.case.rig.rated_torque == pytest.approx(10e3)
+    assert s.case.excitation.eccentricity == pytest.approx(5e-3)
+    assert s.case.basis.lateral_selection == "collars"
+    assert not s.case.model.nonlinear_forces
+    assert {lim.name for lim in s.enabled_limits()} == set(ON)
+    assert s.limit("von_mises").max == pytest.approx(517e6)
+
+
+def test_an_output_folder_that_is_a_file_is_refused_before_any_work(tmp_path):
+    from drillopt.io.units import UnitError
+
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(UnitError, match="--out"):
+        _script().main(["--quick", "--out", str(blocker / "out")])
+
+
+def _check_summary(out: Path, quick: bool) -> dict:
+    for name in ("summary.json", "table.md", "map.png", "rpm_line.png", "campbell.png"):
+        assert (out / name).is_file(), name
+    data = json.loads((out / "summary.json").read_text())
+    assert data["quick"] is quick
+    assert data["solver"] == "cobyqa"
+    for p in ("nominal", "robust"):
+        entry = data["compare"][p]
+        rep = entry["in_sample"]
+        # the active limits: named, those of the report within ACTIVE_TOL of their bound
+        assert entry["active_limits"] == data["active_limits"][p]
+        assert entry["active_limits"] == [n for n, v in rep["limits"].items() if v["active"]]
+        assert set(rep["limits"]) == set(ON)
+        assert set(data["limits"][p]) == set(ON)
+        for lim in data["limits"][p].values():
+            assert {"label", "unit", "value", "bound", "constraint_value", "active"} <= set(lim)
+        oos = entry["out_of_sample"]
+        assert oos["completed"] == oos["samples"]
+        assert oos["max_contact_force_n"] >= 0
+        line = data["rpm_lines"][p]
+        assert len(line["rpm"]) == len(line["expected_rop_m_per_h"]) >= 3
+        assert set(line["constraint_values"]) == set(ON)
+        assert isinstance(data["why_rpm"][p], str) and p in data["why_rpm"][p]
+    rates = data["marginal_rates_robust"]
+    assert {"per_kn_of_bit_force", "per_rpm"} <= set(rates)
+    assert len(data["map"]["mean_rop_m_per_h"]) == len(data["map"]["bit_force_kn"])
+    assert data["campbell"]["rpm"][0] == 0
+    assert data["wall_times"]["total_s"] > 0
+    assert "active limits" in (out / "table.md").read_text()
+    return data
+
+
+def test_the_quick_run_reports_the_active_limits(tmp_path):
+    out = tmp_path / "rig"
+    assert _script().main(["--quick", "--out", str(out)]) == 0
+    data = _check_summary(out, quick=True)
+    assert data["nonlinear_check"] is None  # not in the quick run
+
+
+@pytest.mark.slow
+def test_the_full_study(tmp_path):
+    """The study as docs/optimization.md reports it (about 10 min on 2 cores)."""
+    out = tmp_path / "rig"
+    assert _script().main(["--out", str(out), "--workers", "2"]) == 0
+    data = _check_summary(out, quick=False)
+    for p in ("nominal", "robust"):
+        assert data["compare"][p]["solver_success"], data["compare"][p]["solver_status"]
+    checks = data["nonlinear_check"]
+    assert checks and all("relative_change" in row for row in checks.values())
