@@ -2,7 +2,8 @@
 a light rig (issue 13 item 7; docs/optimization.md, "The rig's limits set the speed").
 
 Run: ``python studies/rig_limits.py [--study studies/rig_limits.toml] [--out out/rig_limits]
-[--workers 2] [--solver cobyqa] [--quick] [--grid] [--no-map] [--no-campbell] [--no-nonlinear]``
+[--workers 2] [--solver cobyqa] [--quick] [--grid] [--no-map] [--no-campbell] [--no-nonlinear]
+[--no-gains]``
 
 1. The comparison of ``drillopt compare`` (:func:`drillopt.optim.run.compare`): the nominal
    (W_0 = w_0) and the robust (Beta hook load, the study's Gauss nodes) problems of
@@ -24,11 +25,15 @@ Run: ``python studies/rig_limits.py [--study studies/rig_limits.toml] [--out out
    optima marked.
 5. The Campbell diagram (``drillopt.campbell``) at the robust setpoint, 0-250 rpm, with both
    optima's speeds marked and the 1x critical speeds nearest to them.
+6. The robust problem with a soft-speed top drive (``[simulation] top_drive = "soft"``), its PI
+   gains fixed at the soft tuning and free (the bounds of ``studies/soft_torque.toml``), each
+   out of sample (``--no-gains`` skips it): the power limit bounds the largest power over the
+   window, and a top drive that smooths the torque could buy speed.
 
 ``--quick`` (the fast test, tests/test_rig_limits_study.py): 1.5 s runs with the window
 [0.5, 1.5] s, 2 Gauss nodes, 8 COBYQA evaluations, 4 out-of-sample draws, a 2 x 2 map of 1 s runs,
-a coarse Campbell diagram, on CasADi's virtual machine, no nonlinear check: its numbers check
-the plumbing, not the physics.
+a coarse Campbell diagram, on CasADi's virtual machine, no nonlinear check and no gains part:
+its numbers check the plumbing, not the physics.
 
 Outputs in ``--out`` (default ``out/rig_limits``, checked writable before any work):
 summary.json (plain data: the comparison, the rpm lines, the marginal rates, the nonlinear
@@ -462,6 +467,62 @@ def plot_rpm_lines(lines: dict, out: Path) -> None:
     fig.savefig(out / "rpm_line.png", dpi=110)
 
 
+# -- 6. the top drive's gains -------------------------------------------------------------------
+#: the soft_torque study's gain bounds: a fifth to five times the soft tuning of the seed string
+GAIN_BOUNDS = {
+    "top_drive_kp": {"lower": "0.1 kN*m*s", "upper": "2.2 kN*m*s"},
+    "top_drive_ki": {"lower": "0.1 kN*m", "upper": "10 kN*m"},
+}
+
+
+def gains_part(study_file: str, solver: str, workers: int, compiler) -> dict:
+    """The robust problem with every scenario's top drive a soft-speed one, its PI gains fixed
+    at the soft tuning and free (the soft_torque study's bounds), each out of sample: the
+    power limit bounds the largest power over the window, so a top drive that smooths the
+    torque could buy speed."""
+    import tomllib
+
+    from drillopt.optim.run import optimize, out_of_sample
+    from drillopt.optim.studyfile import load_study
+
+    raw = tomllib.loads(Path(study_file).read_text())
+    raw["simulation"]["top_drive"] = "soft"
+    out = {}
+    for label, free in (("soft_gains_fixed", False), ("soft_gains_free", True)):
+        if free:
+            raw["decision"].update({k: dict(v) for k, v in GAIN_BOUNDS.items()})
+        study = load_study(raw)
+        log(f"robust problem, soft top drive, gains {'free' if free else 'fixed'}...")
+        t0 = time.perf_counter()
+        res, ev = optimize(
+            study, solver=solver, compiler=compiler, workers=workers if workers > 1 else None
+        )
+        wall = time.perf_counter() - t0
+        if ev.pool is not None:
+            ev.pool.close()
+        oos = out_of_sample(study, res.z, workers=workers, compiler=compiler)
+        sp = res.report["setpoint"]
+        log(
+            f"  {res.status} after {res.iterations} evaluations, {wall:.0f} s: "
+            f"{sp['wob_kn']:.2f} kN, {sp['rpm']:.1f} rpm; E[ROP] "
+            f"{res.report['expected_rop_m_per_h']:.3f} m/h; active: "
+            f"{', '.join(res.report['active_limits']) or 'none'}"
+        )
+        out[label] = {
+            "setpoint": sp,
+            "z": res.z.tolist(),
+            "status": res.status,
+            "success": res.success,
+            "evaluations": res.iterations,
+            "wall_time_s": wall,
+            "in_sample": res.report,
+            "limits": limit_table(res.report, study.case),
+            "active_limits": list(res.report["active_limits"]),
+            "out_of_sample": {k: v for k, v in oos.items() if "samples" not in k},
+        }
+    return out
+
+
 # -- the table ---------------------------------------------------------------------------------
 def table(summary: dict) -> str:
     cmp = summary["compare"]
@@ -526,6 +587,51 @@ def table(summary: dict) -> str:
     return text
 
 
+def gains_table(summary: dict) -> str:
+    """The robust optimum with the ideal top drive against the soft one, gains fixed and free."""
+    g = summary["top_drive_gains"]
+    cols = {"ideal": summary["compare"]["robust"]} | g
+    lines = ["| robust optimum | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+
+    def add(label, get):
+        lines.append(f"| {label} | " + " | ".join(get(c) for c in cols.values()) + " |")
+
+    def sp(c):
+        return c["setpoint"] if "setpoint" in c else c
+
+    add(
+        "setpoint",
+        lambda c: (
+            f"{sp(c)['wob_kn']:.2f} kN, {sp(c)['rpm']:.1f} rpm, "
+            f"{sp(c)['inlet_velocity_m_per_s']:.3f} m/s"
+        ),
+    )
+    add(
+        "k_p (N m s/rad), k_i (N m/rad)",
+        lambda c: (
+            f"{sp(c)['top_drive_kp_n_m_s_per_rad']:.0f}, {sp(c)['top_drive_ki_n_m_per_rad']:.0f}"
+            if "top_drive_kp_n_m_s_per_rad" in sp(c)
+            else "-"
+        ),
+    )
+    add("E[ROP] in sample (m/h)", lambda c: f"{c['in_sample']['expected_rop_m_per_h']:.3f}")
+    add(
+        "E[ROP] out of sample (m/h)",
+        lambda c: f"{c['out_of_sample']['expected_rop_m_per_h']:.3f}",
+    )
+    kw = summary["rig"]["rated_power"] / 1e3
+    add(
+        "power CVaR (kW)",
+        lambda c: f"{c['in_sample']['limits']['top_drive_power']['measure'] * kw:.1f}",
+    )
+    add(
+        "max power out of sample (kW)",
+        lambda c: f"{c['out_of_sample']['max_top_drive_power_w'] / 1e3:.1f}",
+    )
+    add("active limits", lambda c: ", ".join(c["active_limits"]) or "none")
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--study", default=str(STUDY_FILE), help="the study file")
@@ -537,6 +643,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-map", action="store_true")
     ap.add_argument("--no-campbell", action="store_true")
     ap.add_argument("--no-nonlinear", action="store_true", help="skip the nonlinear check")
+    ap.add_argument("--no-gains", action="store_true", help="skip the soft top drive's part")
     ap.add_argument("--line-points", type=int, default=None, help="rpm points of the lines")
     ap.add_argument("--map-wob", default=None, help="map bit forces A:B:N")
     ap.add_argument("--map-rpm", default=None, help="map rotary speeds A:B:N (rpm)")
@@ -631,9 +738,17 @@ def main(argv=None) -> int:
         log(f"Campbell diagram {args.campbell_rpm} rpm...")
         summary["campbell"] = make_campbell(study, z_opt, args, out)
         walls["campbell_s"] = summary["campbell"]["wall_time_s"]
+    if not (args.no_gains or quick):
+        t0 = time.perf_counter()
+        summary["top_drive_gains"] = gains_part(args.study, solver, workers, compiler)
+        walls["top_drive_gains_s"] = time.perf_counter() - t0
+    else:
+        summary["top_drive_gains"] = None
     walls["total_s"] = time.perf_counter() - t_all
     summary["wall_times"] = walls
     text = table(summary)
+    if summary["top_drive_gains"]:
+        text += "\n\n" + gains_table(summary)
     text += "\n\nwall times (s): " + ", ".join(f"{k} {v:.1f}" for k, v in walls.items())
     print(text)
     (out / "table.md").write_text(text + "\n")
