@@ -201,3 +201,46 @@ def test_run_stresses_needs_the_states(seed_run):
         run_stresses(type(res)(res.dataset.drop_vars("q"), res.attrs), model)
     with pytest.raises(ValueError, match="scf"):
         run_stresses(res, model, scf=0.5)
+
+
+def test_the_cases_fatigue_table_sets_the_factor_and_the_curve(seed_run):
+    """A case's [fatigue] k_t and S-N curve are run_stresses' defaults: k_t scales every stress
+    (von Mises exactly k_t times), the curve the damage; explicit arguments override them; the
+    table round-trips through a case file and is checked."""
+    import dataclasses
+
+    from drillopt.io.case import Fatigue
+    from drillopt.io.casefile import CaseError, case_to_dict
+    from drillopt.lateral.stress import case_curve, run_stresses
+
+    res, model = seed_run
+    plain = run_stresses(res, model)
+    assert plain.scf == 1.0 and plain.curve == SNCurve().name  # the defaults: k_t 1, DNV B1
+    steep = Fatigue(scf=1.5, log_a2=16.146, m1=3.0, curve="a steeper test curve")
+    other = dataclasses.replace(model, case=dataclasses.replace(model.case, fatigue=steep))
+    out = run_stresses(res, other)
+    assert out.scf == 1.5 and out.curve == "a steeper test curve"
+    np.testing.assert_allclose(out.max_von_mises, 1.5 * plain.max_von_mises, rtol=1e-14)
+    by_hand = run_stresses(res, model, scf=1.5, curve=case_curve(other.case))
+    np.testing.assert_array_equal(out.damage_per_hour, by_hand.damage_per_hour)
+    # k_t alone: every range of this run is below the knee (N = a2 S^-5 there), so Miner's
+    # damage is k_t^5 times the plain tube's at every point, and a2 ten times smaller makes it
+    # ten times larger again
+    only_kt = dataclasses.replace(model.case, fatigue=Fatigue(scf=1.5))
+    scaled = run_stresses(res, dataclasses.replace(model, case=only_kt))
+    hit = plain.damage_per_hour > 0
+    assert hit.sum() > 10
+    np.testing.assert_allclose(
+        scaled.damage_per_hour[hit], 1.5**5 * plain.damage_per_hour[hit], rtol=1e-9
+    )
+    np.testing.assert_allclose(
+        out.damage_per_hour[hit], 10 * scaled.damage_per_hour[hit], rtol=1e-9
+    )
+    assert np.array_equal(run_stresses(res, other, scf=1.0).max_von_mises, plain.max_von_mises)
+    data = case_to_dict(other.case)
+    assert data["fatigue"]["scf"] == 1.5 and data["fatigue"]["log_a2"] == 16.146
+    assert load_case(data).fatigue == steep
+    data["fatigue"]["scf"] = 0.8
+    with pytest.raises(CaseError, match="fatigue.scf: got 0.8"):
+        load_case(data)
+    assert "fatigue" not in case_to_dict(model.case)  # the defaults are not written

@@ -282,7 +282,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.stresses:
         from drillopt.lateral.stress import run_stresses
 
-        # the whole run, a plain tube (k_t = 1), the default S-N curve (docs/lateral.md 6-7)
+        # the whole run, the case's [fatigue] k_t and S-N curve (docs/lateral.md 6-7)
         report.update(run_stresses(res, model).summary())
     from drillopt.cli.common import print_output  # a closed stdout: exit 141, quietly
     from drillopt.io.reportunits import report_in_units

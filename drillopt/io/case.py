@@ -323,6 +323,38 @@ class Rig:
     hook_load_capacity: float = 4448e3
 
 
+@dataclass(frozen=True)
+class Fatigue:
+    """The stresses' connection factor and the S-N curve of the fatigue damage (docs/lateral.md
+    sections 6-7): N = a S^-m cycles to failure at the stress range S (MPa), two slopes.
+
+    Attributes
+    ----------
+    scf : float
+        Stress-concentration factor k_t >= 1 of the connections, on every stress.
+    log_a1, m1 : float
+        log10 a and the slope m of the branch above the knee (N <= ``knee_cycles``).
+    log_a2, m2 : float
+        The same below the knee.
+    knee_cycles : float
+        Cycles at the knee.
+    curve : str
+        The curve's name (where it comes from).
+
+    The defaults are DNV-RP-C203 (2016) Table 2-1, curve B1 in air (log a = 15.117, m = 4 up to
+    1e7 cycles, then 17.146 and 5): the curve for plain steel tube without welds; a connection
+    is taken into account by ``scf``.
+    """
+
+    scf: float = 1.0
+    log_a1: float = 15.117
+    m1: float = 4.0
+    log_a2: float = 17.146
+    m2: float = 5.0
+    knee_cycles: float = 1e7
+    curve: str = "DNV-RP-C203 (2016) B1, in air"
+
+
 #: Kinematics of the full nonlinear forces (see drillopt.fe.nonlinear), the one declaration of the
 #: choices: the case files, the dynamics options, the nonlinear forces and the command line use it.
 KINEMATICS = ("consistent", "seed")
@@ -398,6 +430,8 @@ class Case:
         Which forces are on (the ``[model]`` table of a case file).
     top_drive, rig : TopDrive, Rig
         The top drive and the rig's ratings (the ``[top_drive]`` and ``[rig]`` tables).
+    fatigue : Fatigue
+        The stress-concentration factor and the S-N curve (the ``[fatigue]`` table).
     stabilizers : tuple of Stabilizer
         Each must sit on a node of the mesh.
     gravity : float
@@ -420,6 +454,7 @@ class Case:
     model: ModelOptions = field(default_factory=ModelOptions)
     top_drive: TopDrive = field(default_factory=TopDrive)
     rig: Rig = field(default_factory=Rig)
+    fatigue: Fatigue = field(default_factory=Fatigue)
     stabilizers: tuple[Stabilizer, ...] = ()
     gravity: float = 9.81
     description: str = ""

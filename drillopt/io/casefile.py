@@ -34,6 +34,7 @@ from drillopt.io.case import (
     Contact,
     Damping,
     Excitation,
+    Fatigue,
     Fluid,
     HookLoadSupport,
     Material,
@@ -318,6 +319,7 @@ def _build(
     model = simple(ModelOptions, "model", ModelOptions())
     top_drive = _top_drive(ck, top)
     rig = simple(Rig, "rig", Rig())
+    fatigue = simple(Fatigue, "fatigue", Fatigue())
 
     ck.raise_if_any(CaseError, source)
     case = Case(
@@ -338,6 +340,7 @@ def _build(
         model=model,
         top_drive=top_drive,
         rig=rig,
+        fatigue=fatigue,
     )
     return _complete_support(case, hook_load_defaults, source)
 
@@ -558,6 +561,8 @@ def case_to_dict(case: Case) -> dict[str, Any]:
         out["top_drive"] = dump_fields(case.top_drive, _T("top_drive").fields, skip=skip)
     if case.rig != Rig():
         out["rig"] = dump_fields(case.rig, _T("rig").fields)
+    if case.fatigue != Fatigue():
+        out["fatigue"] = dump_fields(case.fatigue, _T("fatigue").fields)
     return out
 
 

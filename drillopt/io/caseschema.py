@@ -15,6 +15,7 @@ from drillopt.io.case import (
     TOP_DRIVE_MODELS,
     TOP_DRIVE_TUNINGS,
     Basis,
+    Fatigue,
     Rig,
     TopDrive,
 )
@@ -432,6 +433,67 @@ _RIG = Table(
     required=False,
 )
 
+_FATIGUE_DEFAULTS = Fatigue()
+
+_FATIGUE = Table(
+    "fatigue",
+    {
+        "scf": _n(
+            "1.5",
+            "the stress-concentration factor k_t of the connections, on every stress",
+            required=False,
+            default=_FATIGUE_DEFAULTS.scf,
+            lower=1.0,
+            lower_open=False,
+        ),
+        "log_a1": _n(
+            "15.117",
+            "log10 a of the S-N curve N = a S^-m (S in MPa) above the knee",
+            required=False,
+            default=_FATIGUE_DEFAULTS.log_a1,
+            **POSITIVE,
+        ),
+        "m1": _n(
+            "4",
+            "the slope m above the knee",
+            required=False,
+            default=_FATIGUE_DEFAULTS.m1,
+            **POSITIVE,
+        ),
+        "log_a2": _n(
+            "17.146",
+            "log10 a below the knee",
+            required=False,
+            default=_FATIGUE_DEFAULTS.log_a2,
+            **POSITIVE,
+        ),
+        "m2": _n(
+            "5",
+            "the slope m below the knee",
+            required=False,
+            default=_FATIGUE_DEFAULTS.m2,
+            **POSITIVE,
+        ),
+        "knee_cycles": _n(
+            "1e7",
+            "the cycles at the knee of the curve",
+            required=False,
+            default=_FATIGUE_DEFAULTS.knee_cycles,
+            **POSITIVE,
+        ),
+        "curve": Field(
+            "text",
+            example="DNV-RP-C203 (2016) B1, in air",
+            required=False,
+            default=_FATIGUE_DEFAULTS.curve,
+            description="the S-N curve's name (where it comes from)",
+        ),
+    },
+    "The stresses' connection factor and the fatigue S-N curve (docs/lateral.md sections 6-7); "
+    "defaults: k_t = 1 and DNV-RP-C203 (2016) curve B1 in air.",
+    required=False,
+)
+
 #: The schema of a case file.
 CASE_SCHEMA = Table(
     "",
@@ -465,5 +527,6 @@ CASE_SCHEMA = Table(
         _MODEL,
         _TOP_DRIVE,
         _RIG,
+        _FATIGUE,
     ),
 )

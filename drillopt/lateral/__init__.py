@@ -50,8 +50,11 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
         "stress": [
             "FATIGUE_ANGLES",
             "STRAINS",
+            "SUMMARY_KEYS",
             "StressPoints",
             "StringStresses",
+            "case_curve",
+            "modal_stresses",
             "point_stresses",
             "reduced_rows",
             "run_stresses",

@@ -262,12 +262,22 @@ class StringStresses:
         }
 
 
+def case_curve(case):
+    """The S-N curve of a case's ``[fatigue]`` table (:class:`drillopt.io.case.Fatigue`)."""
+    from drillopt.lateral.fatigue import SNCurve
+
+    f = case.fatigue
+    return SNCurve(
+        log_a1=f.log_a1, m1=f.m1, log_a2=f.log_a2, m2=f.m2, n_knee=f.knee_cycles, name=f.curve
+    )
+
+
 def run_stresses(
     result,
     model,
     window: tuple[float, float] | None = None,
     nodes: tuple[int, ...] = (),
-    scf: float = 1.0,
+    scf: float | None = None,
     curve=None,
 ) -> StringStresses:
     """The stresses along the string over a window of a run kept with its states.
@@ -283,10 +293,12 @@ def run_stresses(
         [t_a, t_b] (s); the whole run by default.
     nodes : tuple of int
         Nodes whose series are kept.
-    scf : float
-        Stress-concentration factor k_t >= 1 on every stress.
+    scf : float, optional
+        Stress-concentration factor k_t >= 1 on every stress (default: the case's
+        ``[fatigue] scf``, 1 unless given).
     curve : drillopt.lateral.fatigue.SNCurve, optional
-        The S-N curve (default: DNV-RP-C203 B1 in air).
+        The S-N curve (default: the case's ``[fatigue]`` curve, DNV-RP-C203 B1 in air unless
+        given; :func:`case_curve`).
 
     Returns
     -------
@@ -329,7 +341,7 @@ def modal_stresses(
     inlet_velocity: float,
     window: tuple[float, float] | None = None,
     nodes: tuple[int, ...] = (),
-    scf: float = 1.0,
+    scf: float | None = None,
     curve=None,
 ) -> StringStresses:
     """The stresses along the string from a run's modal coordinates (what :func:`run_stresses`
@@ -354,12 +366,13 @@ def modal_stresses(
     StringStresses
         The same numbers, bit for bit, as :func:`run_stresses` of the Result of this run.
     """
-    from drillopt.lateral.fatigue import SNCurve, damage_rate_per_hour
+    from drillopt.lateral.fatigue import damage_rate_per_hour
     from drillopt.reduced.prestress import true_axial_force
 
+    scf = model.case.fatigue.scf if scf is None else scf
     if not (np.isfinite(scf) and scf >= 1.0):
         raise ValueError(f"scf: got {scf!r}, expected a stress-concentration factor >= 1")
-    curve = SNCurve() if curve is None else curve
+    curve = case_curve(model.case) if curve is None else curve
     t = np.asarray(time, float)
     t_a, t_b = (float(t[0]), float(t[-1])) if window is None else map(float, window)
     sel = (t >= t_a - 1e-12) & (t <= t_b + 1e-12)
@@ -435,6 +448,7 @@ __all__ = [
     "SUMMARY_KEYS",
     "StressPoints",
     "StringStresses",
+    "case_curve",
     "modal_stresses",
     "point_stresses",
     "reduced_rows",

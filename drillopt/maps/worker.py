@@ -9,8 +9,9 @@ With ``stresses`` the engine also returns every column's state at every step ((b
 doubles: 7.7 MB per 20 s run of the seed's 32 modes at dt = 2 ms, a batch of at most
 :data:`drillopt.maps.study.MAX_STRESS_BATCH` runs); the worker turns each run's modal
 coordinates into the four figures of ``simulate --stresses``
-(:func:`drillopt.lateral.stress.modal_stresses` over the map's window, k_t = 1, the default S-N
-curve; docs/lateral.md sections 6-7) and drops the states: four numbers per run leave it.
+(:func:`drillopt.lateral.stress.modal_stresses` over the map's window, with the case's
+``[fatigue]`` k_t and S-N curve; docs/lateral.md sections 6-7) and drops the states: four
+numbers per run leave it.
 """
 
 from __future__ import annotations
