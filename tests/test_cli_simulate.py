@@ -5,6 +5,7 @@ import io
 import json
 import math
 import re
+from contextlib import nullcontext
 
 import numpy as np
 import pytest
@@ -357,4 +358,36 @@ def test_stresses_option(capsys):
     for k in keys:
         assert out[k] == pytest.approx(expected[k], rel=1e-12), k
     assert out["max_von_mises_pa"] > 1e8  # the string's tension alone is some 150 MPa
+    assert out["fatigue_sn_curve"] == "DNV-RP-C203 (2016) B1, in air"
     assert "max_von_mises_pa" not in _json(capsys, argv)
+
+
+def test_stresses_go_into_the_saved_result(capsys, tmp_path):
+    """--stresses --out: the per-point maxima and damage rates, and with --stress-nodes the
+    stress series at those nodes, in the NetCDF file, equal to run_stresses; the options are
+    checked before any run, each message naming the option."""
+    from drillopt.dynamics.results import Result
+    from drillopt.lateral.stress import run_stresses
+    from drillopt.reduced.model import build_model
+
+    path = tmp_path / "run.nc"
+    argv = ["ritto2009_unbalanced", "--t-end", "0.6", "--quiet", "--no-compile", "--stresses"]
+    out = _json(capsys, [*argv, "--stress-nodes", "40,56", "--out", str(path)])
+    res = Result.load(path)
+    ref = run_stresses(res, build_model(load_case("ritto2009_unbalanced")), nodes=(40, 56))
+    np.testing.assert_array_equal(res["max_von_mises_pa"], ref.max_von_mises)
+    np.testing.assert_array_equal(res["fatigue_damage_per_hour"], ref.damage_per_hour)
+    np.testing.assert_array_equal(res["stress_point_x_m"], ref.x)
+    np.testing.assert_array_equal(res["von_mises_pa_node56"], ref.series[56]["von_mises"])
+    np.testing.assert_array_equal(res["fibre_stress_pa_node40"], ref.series[40]["fibre"])
+    assert res["max_von_mises_pa"].max() == out["max_von_mises_pa"]
+    assert res.attrs["stress_scf"] == 1.0 and res.attrs["stress_window_s"] == [0.0, 0.6]
+    for bad, msg in (
+        (["--stress-nodes", "3"], "--stress-nodes: got 3, expected it with --stresses"),
+        (["--stresses", "--stress-nodes", "99"], "got node 99, expected a node index in [0, 57)"),
+        (["--stresses", "--stress-nodes", "x"], "expected node indices >= 0"),
+    ):
+        args = [a for a in argv if a != "--stresses"] + bad
+        with pytest.raises(SystemExit) if bad[-1] == "x" else nullcontext():
+            assert main(["simulate", *args]) == 2
+        assert msg in capsys.readouterr().err

@@ -182,7 +182,7 @@ def simulate_text(r: dict, units: str = "si") -> str:
             f"max von Mises stress       {q(r['max_von_mises_pa'], 'pressure', '8.1f')} at "
             f"{q(r['max_von_mises_x_m'], 'length', '.0f')} from the top",
             f"fatigue damage rate        {r['fatigue_damage_per_hour']:8.2e} per hour, hot spot "
-            f"{q(r['fatigue_hot_spot_x_m'], 'length', '.0f')} (Miner, DNV-RP-C203 B1)",
+            f"{q(r['fatigue_hot_spot_x_m'], 'length', '.0f')} (Miner, {r['fatigue_sn_curve']})",
         ]
     if r["out"]:
         lines.append(f"result written to {r['out']}")
@@ -202,6 +202,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if args.out and not args.out.endswith(".nc"):
         raise UnitError(f"--out: got {args.out!r}, expected a NetCDF file name ending in .nc")
     t_end, dt = read_times(args)
+    if args.stress_nodes and not args.stresses:
+        raise UnitError(
+            f"--stress-nodes: got {','.join(map(str, args.stress_nodes))}, expected it with "
+            "--stresses (the series are stresses of the run's states)"
+        )
+    from drillopt.io.casefile import mesh_nodes
+
+    n_nodes = len(mesh_nodes(case.sections))
+    if args.stress_nodes and max(args.stress_nodes) >= n_nodes:
+        raise UnitError(
+            f"--stress-nodes: got node {max(args.stress_nodes)}, expected a node index in "
+            f"[0, {n_nodes}) (the mesh of {case.name})"
+        )
     rotary_speed = None if args.rpm is None else inputs.rotary_speed(args.rpm, "--rpm")
     inlet_velocity = None if args.flow is None else inputs.inlet_velocity(args.flow, case, "--flow")
     sp = check_setpoint(
@@ -263,6 +276,17 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(msg, file=sys.stderr)
         return 2
     res.attrs.update(hook_loads)
+    stresses = None
+    if args.stresses:
+        from drillopt.lateral.stress import run_stresses
+
+        # the whole run, the case's [fatigue] k_t and S-N curve (docs/lateral.md 6-7); the
+        # per-point maxima and the named nodes' series go into the saved result
+        stresses = run_stresses(res, model, nodes=args.stress_nodes)
+        extra = stresses.to_dataset()
+        res.attrs.update(extra.attrs)
+        extra.attrs = {}
+        res.dataset = res.dataset.merge(extra)
     if args.out:
         from drillopt.io.atomic import write_result
 
@@ -279,11 +303,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
         write_result(args.plot, lambda path: res.plot(path, title=title), "the plot")
     report = simulate_report(res, case, args)
-    if args.stresses:
-        from drillopt.lateral.stress import run_stresses
-
-        # the whole run, the case's [fatigue] k_t and S-N curve (docs/lateral.md 6-7)
-        report.update(run_stresses(res, model).summary())
+    if stresses is not None:
+        report.update(stresses.summary())
+        report["fatigue_sn_curve"] = stresses.curve
     from drillopt.cli.common import print_output  # a closed stdout: exit 141, quietly
     from drillopt.io.reportunits import report_in_units
 
@@ -292,6 +314,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         print_output(simulate_text(report, args.units))
     return 0
+
+
+def node_list(text: str) -> tuple[int, ...]:
+    """``--stress-nodes``: comma-separated node indices (integers >= 0)."""
+    try:
+        nodes = tuple(int(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        nodes = ()
+    if not nodes or min(nodes) < 0:
+        raise argparse.ArgumentTypeError(
+            f"got {text!r}, expected node indices >= 0 separated by commas, e.g. 40,56"
+        )
+    return nodes
 
 
 def add_parser(sub: Any) -> None:
@@ -331,6 +366,14 @@ def add_parser(sub: Any) -> None:
         action="store_true",
         help="also the stresses along the string and their fatigue damage rate (docs/lateral.md "
         "sections 6-7; keeps the run's states: about 2 s more for a 20 s run)",
+    )
+    s.add_argument(
+        "--stress-nodes",
+        metavar="N1,N2,...",
+        type=node_list,
+        default=(),
+        help="with --stresses: also keep the von Mises, bending and fibre stress series at "
+        "these FE nodes (0 = the top) in the --out file",
     )
     s.add_argument("--out", metavar="FILE", help="save the Result as NetCDF (FILE.nc)")
     s.add_argument(

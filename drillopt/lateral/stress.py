@@ -249,6 +249,37 @@ class StringStresses:
     curve: str
     series: dict
 
+    def to_dataset(self):
+        """The stresses as an xarray Dataset (SI, the unit in each name), to merge into a run's
+        Result: per stress point (dimension ``stress_point``: ``stress_point_x_m``,
+        ``stress_point_node``) the window's ``max_von_mises_pa``, ``max_bending_pa`` and
+        ``fatigue_damage_per_hour``, and for each node kept (:func:`run_stresses` ``nodes``)
+        ``von_mises_pa_node<k>``, ``bending_pa_node<k>`` and ``fibre_stress_pa_node<k>`` (the
+        fibre at material angle 0) over ``stress_time_s``; the factor, window and curve in the
+        attributes."""
+        import xarray as xr
+
+        point = ("stress_point", np.arange(self.x.size))
+        data = {
+            "stress_point_x_m": ("stress_point", self.x),
+            "stress_point_node": ("stress_point", self.node.astype(np.int32)),
+            "max_von_mises_pa": ("stress_point", self.max_von_mises),
+            "max_bending_pa": ("stress_point", self.max_bending),
+            "fatigue_damage_per_hour": ("stress_point", self.damage_per_hour),
+        }
+        coords = {"stress_point": point[1]}
+        for node, ser in self.series.items():
+            coords["stress_time_s"] = ser["time"]
+            data[f"von_mises_pa_node{node}"] = ("stress_time_s", ser["von_mises"])
+            data[f"bending_pa_node{node}"] = ("stress_time_s", ser["bending"])
+            data[f"fibre_stress_pa_node{node}"] = ("stress_time_s", ser["fibre"])
+        attrs = {
+            "stress_scf": self.scf,
+            "stress_window_s": list(self.window),
+            "stress_sn_curve": self.curve,
+        }
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
     def summary(self) -> dict:
         """The figures ``simulate --json`` reports (:data:`SUMMARY_KEYS`): ``max_von_mises_pa``,
         ``max_von_mises_x_m``, ``fatigue_damage_per_hour``, ``fatigue_hot_spot_x_m``."""
