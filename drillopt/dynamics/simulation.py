@@ -34,6 +34,10 @@ SIMULATE_SERIES = (
 )
 
 
+#: compiler flags of the setup Function (after the default -O3: the last -O counts)
+SETUP_FLAGS = ("-O1",)
+
+
 class SimulationError(RuntimeError):
     """A run diverged or produced NaN. ``result`` holds the steps computed before it."""
 
@@ -325,7 +329,10 @@ def simulator(
     # one chunk length whatever t_end, so that runs of any length share one compiled kernel
     chunk = max(1, int(chunk))
     build = time.perf_counter() - t0
-    setup = compiled(sym.setup, compiler)
+    # -O1: the setup runs once per run and column; its 3.4 MB of code (the bordered inverse,
+    # the initial state) compile in 1.8 s instead of 3.3 s at -O3, and a call takes 1.16 ms
+    # instead of 1.11 ms (seed case)
+    setup = compiled(sym.setup, compiler, flags=SETUP_FLAGS)
     sim = Simulator(case, model, rs, sym, setup, chunk, build, compiler)
     if compile_rollout:
         sim.engine()
