@@ -178,11 +178,18 @@ def test_kinetic_force_equals_lagrange_fd_of_numpy_energy(seed, kinematics):
 
 
 # -- linear parts --------------------------------------------------------------------------------
+#: the Jacobian Functions built, by the forces Function (building one takes seconds)
+_JACOBIANS: dict[int, tuple] = {}
+
+
 def _jacobians(fun, q, v, a):
     n = q.size
-    qs, vs, as_ = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
-    f = fun.forces(qs, vs, as_)
-    J = ca.Function("J", [qs, vs, as_], [ca.jacobian(f, x) for x in (qs, vs, as_)])
+    if id(fun) not in _JACOBIANS:
+        qs, vs, as_ = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("a", n)
+        f = fun.forces(qs, vs, as_)
+        J = ca.Function("J", [qs, vs, as_], [ca.jacobian(f, x) for x in (qs, vs, as_)])
+        _JACOBIANS[id(fun)] = (fun, J)  # the Function kept: its id is not reused
+    J = _JACOBIANS[id(fun)][1]
     return [np.array(x) for x in J(q, v, a)]
 
 
