@@ -283,6 +283,11 @@ def test_active_limits_in_the_report(lateral_evaluation):
     )
     rep = form.report(e0)
     assert rep["active_limits"] == ["von_mises"]
+    # each limit states the unit of its measure and bound
+    assert rep["limits"]["von_mises"]["unit"] == "Pa"
+    assert rep["limits"]["contact_force"]["unit"] == "N"
+    chance = Formulation((Limit("von_mises", True, "chance", vm, eps=0.1, scf=1.2),), 0.0, w.size)
+    assert chance.report(e0)["limits"]["von_mises"]["unit"] == "-"  # a probability
     assert rep["limits"]["von_mises"]["active"] and not rep["limits"]["contact_force"]["active"]
     assert rep["limits"]["von_mises"]["constraint_value"] == pytest.approx(
         1 / (1 + ACTIVE_TOL / 2) - 1, rel=1e-9

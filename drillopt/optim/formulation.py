@@ -213,6 +213,8 @@ class Formulation:
                 "form": t.measure.name,
                 "measure": m,
                 "bound": bound,
+                # the unit of measure and bound ("-": a ratio or a probability)
+                "unit": t.measure.unit(t.kind.unit),
                 # within the solvers' feasibility tolerance (1e-6 of the bound)
                 "satisfied": bool(m <= bound * (1 + REPORT_TOL)),
                 "expectation": float(w @ g),

@@ -119,6 +119,11 @@ class RiskMeasure:
         """What :meth:`measure` is compared with."""
         return float(limit.max)
 
+    def unit(self, quantity_unit: str) -> str:
+        """The unit of :meth:`measure` and :meth:`bound` for a quantity in ``quantity_unit``
+        (the quantity's own; a probability's is "-", as a ratio's)."""
+        return quantity_unit
+
     def smooth_value(self, limit: Any, g: np.ndarray, w: np.ndarray) -> float:
         """One constraint value (<= 0) without auxiliary variables, for the derivative-free
         solver: (measure - bound) / bound of the smooth values g_k."""
@@ -210,6 +215,9 @@ class Chance(RiskMeasure):
 
     def bound(self, limit):
         return float(limit.eps)
+
+    def unit(self, quantity_unit):
+        return "-"  # a probability
 
 
 @dataclass(frozen=True)
