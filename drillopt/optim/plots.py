@@ -84,7 +84,8 @@ def plot_map(cmp: dict, path: str | os.PathLike, ss_max: float, buckling_max: fl
     ax.set_xlabel("top-drive speed (rpm)")
     ax.set_ylabel("bit force f_c (kN)")
     ax.set_title(
-        f"map at flow {v['slice_flow_m_per_s']:.3g} m/s (same scenarios as the robust problem)",
+        f"map at inlet velocity {v['slice_inlet_velocity_m_per_s']:.3g} m/s "
+        "(same scenarios as the robust problem)",
         fontsize=9,
     )
     ax.legend(fontsize=8, loc="lower right")

@@ -281,7 +281,7 @@ def grid_verification(
         ),
         "grid_points_beating_optimum": b3,
         "slice_shape": list(shape2),
-        "slice_flow_m_per_s": float(z_opt[1]),
+        "slice_inlet_velocity_m_per_s": float(z_opt[1]),
         "slice_bit_force_n": f_ax.tolist(),
         "slice_rotary_speed_rad_per_s": w_ax.tolist(),
         "slice_expected_rop_m_per_s": np.array([r["expected_rop_m_per_s"] for r in reps2])
