@@ -22,6 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 import rainflow
 
+from drillopt.io.case import Fatigue
+
+#: the default curve's numbers: a case's [fatigue] defaults (DNV-RP-C203 B1 in air)
+_DEFAULT = Fatigue()
+
 
 @dataclass(frozen=True)
 class SNCurve:
@@ -39,12 +44,12 @@ class SNCurve:
         Where the curve comes from.
     """
 
-    log_a1: float = 15.117
-    m1: float = 4.0
-    log_a2: float = 17.146
-    m2: float = 5.0
-    n_knee: float = 1e7
-    name: str = "DNV-RP-C203 (2016) B1, in air"
+    log_a1: float = _DEFAULT.log_a1
+    m1: float = _DEFAULT.m1
+    log_a2: float = _DEFAULT.log_a2
+    m2: float = _DEFAULT.m2
+    n_knee: float = _DEFAULT.knee_cycles
+    name: str = _DEFAULT.curve
 
     def __post_init__(self) -> None:
         for field in ("log_a1", "m1", "log_a2", "m2", "n_knee"):
