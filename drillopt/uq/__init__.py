@@ -1,6 +1,7 @@
 """Uncertainty quantification (docs/model.md sections 8-9): the maximum-entropy law of the hook
 load, scenario batches, Monte Carlo studies (study, store, executors, workers, result), ensemble
-statistics and Gauss quadrature over the law.
+statistics and Gauss quadrature over the law; maximum-entropy laws of other uncertain inputs and
+random matrices for model uncertainty (docs/uncertainty.md).
 """
 
 import lazy_loader
@@ -23,6 +24,17 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "max_sigma",
             "realisation_rng",
         ],
+        "maxent": [
+            "LAW_KINDS",
+            "BetaLaw",
+            "GammaLaw",
+            "MaxEntLaw",
+            "TruncatedExponentialLaw",
+            "UniformLaw",
+            "law_from_dict",
+            "maxent_law",
+            "truncexp_rate",
+        ],
         "montecarlo": [
             "run_montecarlo",
         ],
@@ -35,6 +47,11 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
         "quadrature": [
             "GaussExpectation",
             "gauss_expectation",
+        ],
+        "randmat": [
+            "RandomMatrix",
+            "SGPlus",
+            "max_dispersion",
         ],
         "result": [
             "QUANTITIES",
