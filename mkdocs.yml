@@ -11,6 +11,7 @@ nav:
   - The optimisation problem: optimization.md
   - The lateral side: lateral.md
   - Flow physics checked: flow_physics.md
+  - Uncertain inputs: uncertainty.md
   - Tutorials:
       - One run: tutorials/run.md
       - A Monte Carlo study: tutorials/montecarlo.md
