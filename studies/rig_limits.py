@@ -14,11 +14,14 @@ Run: ``python studies/rig_limits.py [--study studies/rig_limits.toml] [--out out
    evaluated along the rotary speed (E[ROP] and every limit's constraint value, and the speed
    where each limit reaches its bound), and at the robust optimum the marginal rates by central
    differences: E[ROP] and each limit per kN of bit force and per rpm, and the ROP each buys per
-   kW of the top drive's rated power.
-3. Linear against the full nonlinear forces (``[model] nonlinear_forces``) at each optimum: the
-   run at the nominal hook load (and, at the robust optimum, at the highest Gauss node, the
-   tail the CVaR weighs) with and without them: ROP, severity, top-drive torque and power,
-   largest contact force and von Mises stress (:func:`drillopt.lateral.stress.run_stresses`).
+   kW of the top drive's rated power; and the robust problem on a slice bit force x rotary
+   speed at its optimum's flow (:func:`drillopt.optim.run.grid_verification`, ``--slice-shape``,
+   default 7 x 8, with a 2 x 2 x 2 grid): does a feasible point beat COBYQA's?
+3. Linear against the full nonlinear forces (``[model] nonlinear_forces``): the nominal
+   optimum's run at the nominal hook load and the robust optimum's run at every Gauss node,
+   with and without them: ROP, severity, top-drive torque and power, WOBmax, the largest
+   contact force and von Mises stress (:func:`drillopt.lateral.stress.run_stresses`), and the
+   robust optimum's CVaRs and E[ROP] from those runs.
 4. The map of the decision space's slice (``drillopt.map``: bit force x rotary speed at the
    robust flow, nominal hook load, the study's start and window): mean ROP, the top-drive power
    against its rating, the largest contact force, the stick-slip and buckling boundaries, both
@@ -31,7 +34,7 @@ Run: ``python studies/rig_limits.py [--study studies/rig_limits.toml] [--out out
    window, and a top drive that smooths the torque could buy speed.
 
 ``--quick`` (the fast test, tests/test_rig_limits_study.py): 1.5 s runs with the window
-[0.5, 1.5] s, 2 Gauss nodes, 8 COBYQA evaluations, 4 out-of-sample draws, a 2 x 2 map of 1 s runs,
+[0.5, 1.5] s, 2 Gauss nodes, 6 COBYQA evaluations, 4 out-of-sample draws, a 2 x 2 map of 1 s runs,
 a coarse Campbell diagram, on CasADi's virtual machine, no nonlinear check and no gains part:
 its numbers check the plumbing, not the physics.
 
@@ -83,7 +86,7 @@ def quick_study(study):
         simulation=sim,
         scenarios=dataclasses.replace(study.scenarios, n=2),
         solver=dataclasses.replace(
-            study.solver, cobyqa_max_evaluations=8, cobyqa_radius_start=0.3, cobyqa_radius_end=0.1
+            study.solver, cobyqa_max_evaluations=6, cobyqa_radius_start=0.3, cobyqa_radius_end=0.1
         ),
         verification=dataclasses.replace(study.verification, out_of_sample=4),
     )
@@ -306,6 +309,34 @@ def nonlinear_check(study, points: dict, compiler) -> dict:
             f"  {label}: nonlinear/linear - 1: "
             + ", ".join(f"{k} {v:+.3%}" for k, v in row["relative_change"].items() if v is not None)
         )
+    return out
+
+
+def nonlinear_cvars(study, check: dict, rule, crit, u_in: float) -> dict:
+    """The robust optimum's limits and E[ROP] from the runs of every Gauss node, with and without
+    the nonlinear forces: CVaR_beta of the largest power and torque over the ratings and of
+    WOBmax / f_c,cr, with the scenarios' weights (the linear ones are the in-sample report's,
+    a check of this computation)."""
+    from drillopt.optim.risk import cvar
+
+    rig = study.case.rig
+    w = np.asarray(rule.weights, float)
+    out = {}
+    for tag in ("linear", "nonlinear"):
+        rows = [check[f"robust optimum, Gauss node {k + 1}"][tag] for k in range(w.size)]
+
+        def g(key, rows=rows):
+            return np.array([r[key] for r in rows])
+
+        out[tag] = {
+            "expected_rop_m_per_h": float(w @ g("mean_rop_m_per_s")) * 3600,
+            "top_drive_power": cvar(g("max_top_drive_power_w") / rig.rated_power, w, 0.9),
+            "top_drive_torque": cvar(g("max_top_drive_torque_n_m") / rig.rated_torque, w, 0.9),
+            "buckling": cvar(g("max_wob_n") / crit(u_in), w, 0.9),
+            "stick_slip": cvar(g("stick_slip_severity"), w, 0.9),
+            "von_mises_pa": cvar(g("max_von_mises_pa"), w, 0.9),
+            "contact_force_n": cvar(g("max_contact_force_n"), w, 0.9),
+        }
     return out
 
 
@@ -644,6 +675,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-campbell", action="store_true")
     ap.add_argument("--no-nonlinear", action="store_true", help="skip the nonlinear check")
     ap.add_argument("--no-gains", action="store_true", help="skip the soft top drive's part")
+    ap.add_argument("--no-slice", action="store_true", help="skip the robust slice check")
+    ap.add_argument("--slice-shape", default=None, help="slice points, bit force x rpm: 7x8")
     ap.add_argument("--line-points", type=int, default=None, help="rpm points of the lines")
     ap.add_argument("--map-wob", default=None, help="map bit forces A:B:N")
     ap.add_argument("--map-rpm", default=None, help="map rotary speeds A:B:N (rpm)")
@@ -668,6 +701,7 @@ def main(argv=None) -> int:
     if quick and args.campbell_max_hz is None:
         args.campbell_max_hz = 0.5
     n_line = args.line_points or (3 if quick else 8)
+    args.slice_shape = args.slice_shape or ("2x2" if quick else "7x8")
     workers = 1 if quick else args.workers
     args.workers = workers
     walls: dict[str, float] = {}
@@ -711,6 +745,27 @@ def main(argv=None) -> int:
         p: why_rpm(p, z_opt[p], study, cmp[p]["in_sample"], lines[p]) for p in PROBLEMS
     }
     plot_rpm_lines(lines, out)
+    if not (args.no_slice or quick):
+        from drillopt.optim.run import grid_verification
+
+        log(f"verification: {args.slice_shape} slice of the robust problem at its flow...")
+        t1 = time.perf_counter()
+        shape = [int(v) for v in args.slice_shape.split("x")]
+        ver = grid_verification(study, ev, z_opt["robust"], grid=(2, 2, 2), slice_=shape)
+        best = None
+        for i, f in enumerate(ver["slice_bit_force_n"]):
+            for j, w in enumerate(ver["slice_rotary_speed_rad_per_s"]):
+                r = ver["slice_expected_rop_m_per_s"][i][j]
+                if ver["slice_feasible"][i][j] and (best is None or r > best[0]):
+                    best = (r, f, w)
+        ver["slice_best_feasible"] = (
+            None
+            if best is None
+            else {"expected_rop_m_per_h": best[0] * 3600, "wob_kn": best[1] / 1e3,
+                  "rpm": best[2] * RPM}
+        )  # fmt: skip
+        summary["slice_check_robust"] = ver
+        walls["slice_check_s"] = time.perf_counter() - t1
     for e, _ in evs.values():  # the scenario workers are done: free the cores for the map
         if e.pool is not None:
             e.pool.close()
@@ -720,13 +775,13 @@ def main(argv=None) -> int:
         log("linear against the full nonlinear forces at the optima...")
         t0 = time.perf_counter()
         rule = ev.rule(float(z_opt["robust"][0]))
-        points = {
-            "nominal optimum, nominal hook load": (z_opt["nominal"], 0.0),
-            "robust optimum, nominal hook load": (z_opt["robust"], 0.0),
-            # the node of the largest weight-on-bit (the lowest hook load): the power's tail
-            "robust optimum, lowest Gauss node": (z_opt["robust"], float(np.min(rule.deviations))),
-        }
+        points = {"nominal optimum, nominal hook load": (z_opt["nominal"], 0.0)}
+        for k, dw in enumerate(rule.deviations):  # every node of the robust problem
+            points[f"robust optimum, Gauss node {k + 1}"] = (z_opt["robust"], float(dw))
         summary["nonlinear_check"] = nonlinear_check(study, points, compiler)
+        summary["nonlinear_robust_limits"] = nonlinear_cvars(
+            study, summary["nonlinear_check"], rule, ev.crit, float(z_opt["robust"][1])
+        )
         walls["nonlinear_check_s"] = time.perf_counter() - t0
     else:
         summary["nonlinear_check"] = None
