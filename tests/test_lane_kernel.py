@@ -254,3 +254,19 @@ def test_lanes_choice_and_refusals(seed_model):
     mx = ca.Function("m", [xm], [2 * xm])
     with pytest.raises(ValueError, match="expected an SX Function"):
         lane_function(mx, "m")
+
+
+@needs_cc
+def test_lane_code_that_does_not_compile_falls_back_to_casadi_code(seed_model, monkeypatch, caplog):
+    """A lane kernel the compiler refuses (here: an unknown flag): the engine compiles CasADi's
+    code of the kernel instead, and the warning says so (not "the virtual machine")."""
+    import drillopt.dynamics.engine as engine_module
+
+    monkeypatch.setattr(engine_module, "lane_flags", lambda cc: ("-fno-such-flag-drillopt",))
+    case, mdl = seed_model
+    sim = simulator(case, DynamicsOptions(t_end=0.1), model=mdl, compile_rollout=False)
+    with caplog.at_level("WARNING"):
+        eng = Engine(sim.system, sim.symbolic, sim.setup, 2, 10, ("rop",))
+    assert eng.lanes is None and eng.compiled.backend == "compiled"
+    assert "using CasADi's code instead" in caplog.text
+    assert "virtual machine" not in caplog.text

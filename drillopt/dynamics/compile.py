@@ -176,6 +176,7 @@ def compiled(
     compiler: str | None = "auto",
     code: str | None = None,
     flags: tuple[str, ...] = (),
+    fallback: str = "the CasADi virtual machine",
 ) -> CompiledFunction:
     """Compile ``fun`` to C (cached), or fall back to the virtual machine.
 
@@ -196,6 +197,9 @@ def compiled(
         the fallback is still ``fun`` on the virtual machine.
     flags : tuple of str
         Compiler flags added to :data:`CFLAGS` (part of the cache key).
+    fallback : str
+        What the caller uses when this cannot be compiled, for the warnings (the returned
+        Function is ``fun`` on the virtual machine either way).
 
     Returns
     -------
@@ -219,7 +223,7 @@ def compiled(
             return CompiledFunction(fn, "compiled", 0.0, True, str(lib))
     if root not in _UNWRITABLE:
         try:
-            return _build(fun, code, cc, root / key, t0, cflags)
+            return _build(fun, code, cc, root / key, t0, cflags, fallback)
         except OSError as err:
             note = f"; its library {lib} is unusable: {problem}" if problem else ""
             _UNWRITABLE[root] = f"{err}{note}"
@@ -235,7 +239,7 @@ def compiled(
             spare,
         )
         try:
-            return _build(fun, code, cc, spare / key, t0, cflags)
+            return _build(fun, code, cc, spare / key, t0, cflags, fallback)
         except OSError as err:
             _UNWRITABLE[spare] = str(err)
     _warn_once(
@@ -349,7 +353,13 @@ def _remove(lib: Path) -> None:
 
 
 def _build(
-    fun: ca.Function, code: str, cc: str, folder: Path, t0: float, cflags: tuple[str, ...] = CFLAGS
+    fun: ca.Function,
+    code: str,
+    cc: str,
+    folder: Path,
+    t0: float,
+    cflags: tuple[str, ...] = CFLAGS,
+    fallback: str = "the CasADi virtual machine",
 ) -> CompiledFunction:
     """The library of ``fun`` in the cache entry ``folder``: loaded if another process built it,
     else (re)built. Raises OSError when ``folder`` cannot be written."""
@@ -363,7 +373,7 @@ def _build(
             if fn is not None:
                 return CompiledFunction(fn, "compiled", 0.0, True, str(lib))
             _remove(lib)
-        return _compile(fun, code, cc, lib, t0, problem, cflags)
+        return _compile(fun, code, cc, lib, t0, problem, cflags, fallback)
 
 
 def _compile(
@@ -374,6 +384,7 @@ def _compile(
     t0: float,
     problem: str,
     cflags: tuple[str, ...] = CFLAGS,
+    fallback: str = "the CasADi virtual machine",
 ) -> CompiledFunction:
     """Compile ``code`` into ``lib`` (the caller holds the entry's lock). ``problem`` says why a
     library that was there has been removed ("" if there was none)."""
@@ -394,14 +405,14 @@ def _compile(
         msg = getattr(err, "stderr", "") or str(err)
         if problem and problem != _NO_RECORD:
             log.warning(
-                "the cached library %s was unusable (%s) and rebuilding it failed (%s); "
-                "using the CasADi virtual machine",
+                "the cached library %s was unusable (%s) and rebuilding it failed (%s); using %s",
                 lib,
                 problem,
                 _one_line(msg),
+                fallback,
             )
         else:
-            log.warning("compiling %s failed, using the CasADi virtual machine: %s", name, msg)
+            log.warning("compiling %s failed, using %s: %s", name, fallback, msg)
         return CompiledFunction(fun, "vm", reason=f"compilation failed: {msg[:500]}")
     try:
         # the record, then the library, each renamed atomically: a crashed or concurrent build
@@ -416,10 +427,11 @@ def _compile(
     if fn is None:
         _remove(lib)
         log.warning(
-            "the library %s %s cannot be used (%s); using the CasADi virtual machine",
+            "the library %s %s cannot be used (%s); using %s",
             lib,
             "rebuilt after a fault" if problem else "just built",
             bad,
+            fallback,
         )
         return CompiledFunction(fun, "vm", reason=f"the library built cannot be used: {bad}")
     if problem == _NO_RECORD:

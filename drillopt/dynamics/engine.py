@@ -160,7 +160,9 @@ class Engine:
             code = lane_kernel_code(rs, sym, self.kernel, int(self.lanes))
         self.build_time_s = time.perf_counter() - t0
         if code is not None:
-            self.compiled: CompiledFunction = compiled(self.kernel.chunk, cc, code, lane_flags(cc))
+            self.compiled: CompiledFunction = compiled(
+                self.kernel.chunk, cc, code, lane_flags(cc), fallback="CasADi's code instead"
+            )
             if self.compiled.backend != "compiled":  # CasADi's code, before the VM
                 self.lanes = None
                 self.compiled = compiled(self.kernel.chunk, cc)
