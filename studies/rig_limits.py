@@ -71,6 +71,10 @@ LIMIT_UNITS = {
     "von_mises": ("von Mises CVaR_0.9(max sigma)", "MPa", 1e-6, None),
 }
 PROBLEMS = ("nominal", "robust")
+#: a limit this close to its bound (constraint value, relative) counts as "near" in the text:
+#: the window maxima of the impacting runs scatter by 1-3 % between setpoints 1 kN and 2 rpm
+#: apart (COBYQA's last evaluations, docs/optimization.md "The rig's limits set the speed")
+NEAR_TOL = 0.03
 
 
 def log(msg: str) -> None:
@@ -225,8 +229,13 @@ def marginals(ev, form, z, rating_w: float, h_f: float = 1e3, h_rpm: float = 2.0
     return out
 
 
-def why_rpm(name: str, z, study, report: dict, line: dict) -> str:
-    """One sentence: where the rotary speed ends and which limit puts it there."""
+def why_rpm(name: str, z, study, report: dict, line: dict, history: list) -> str:
+    """One sentence: where the rotary speed ends and which limit puts it there (an active one,
+    or one within NEAR_TOL of its bound: the window maxima of an impacting run are noisy)."""
+    from drillopt.optim.formulation import ACTIVE_TOL as ACTIVE
+
+    rows = np.array([h["max_row"] for h in history[-10:]])
+    noise = float(rows.std()) if rows.size > 1 else float("nan")
     lo, hi = study.bounds()
     rpm = z[2] * RPM
     span = (hi[2] - lo[2]) * RPM
@@ -254,7 +263,25 @@ def why_rpm(name: str, z, study, report: dict, line: dict) -> str:
             f"({(rop[-1] - rop[0]) / (line['rpm'][-1] - line['rpm'][0]):+.4f} m/h per rpm on the "
             f"line) until {', '.join(binding)} stops it"
         )
-    return f"{name}: {rpm:.1f} rpm, inside the bounds, no active limit rising with the speed"
+    # none within ACTIVE_TOL: the limits within NEAR_TOL of their bound that rise with the speed
+    near = []
+    for n, c in line["constraint_values"].items():
+        here = report["limits"][n]["constraint_value"]
+        if here >= -NEAR_TOL and c[-1] > c[0]:
+            at = line["bound_reached_at_rpm"].get(n)
+            near.append(
+                f"{n} ({100 * here:+.1f} % of its bound"
+                + (f"; on the line it reaches it at {at:.1f} rpm" if at else "")
+                + ")"
+            )
+    spread = f"; COBYQA's last 10 evaluations' largest row scatters by {noise:.3f} (std)"
+    if near:
+        return (
+            f"{name}: {rpm:.1f} rpm, inside the bounds, no limit within {ACTIVE:g} of its bound, "
+            f"but {', '.join(near)} is within {NEAR_TOL:.0%} and rises with the speed: the speed "
+            f"ends where that limit is reached, to within its noise{spread}"
+        )
+    return f"{name}: {rpm:.1f} rpm, inside the bounds, no limit near its bound rises with the speed"
 
 
 # -- 3. linear against nonlinear forces --------------------------------------------------------
@@ -742,7 +769,8 @@ def main(argv=None) -> int:
     rated = study.case.rig.rated_power
     summary["marginal_rates_robust"] = marginals(ev, form, z_opt["robust"], rated)
     summary["why_rpm"] = {
-        p: why_rpm(p, z_opt[p], study, cmp[p]["in_sample"], lines[p]) for p in PROBLEMS
+        p: why_rpm(p, z_opt[p], study, cmp[p]["in_sample"], lines[p], cmp[p]["solve"]["history"])
+        for p in PROBLEMS
     }
     plot_rpm_lines(lines, out)
     if not (args.no_slice or quick):
