@@ -179,11 +179,13 @@ def rpm_line(ev, form, z, rpms) -> dict:
     names = list(rows[0]["limits"])
     cv = {n: [r["limits"][n]["constraint_value"] for r in rows] for n in names}
     crossing = {}
-    for n, c in cv.items():  # the speed where the constraint value crosses 0 upwards
+    for n, c in cv.items():
+        # the speed where the constraint value crosses 0 upwards for the last time (from there
+        # on the limit is exceeded; the power also crosses in the stick-slip at low speed)
         c = np.asarray(c)
         hit = np.flatnonzero((c[:-1] < 0) & (c[1:] >= 0))
         if hit.size:
-            i = int(hit[0])
+            i = int(hit[-1])
             crossing[n] = float(rpms[i] + (rpms[i + 1] - rpms[i]) * -c[i] / (c[i + 1] - c[i]))
         else:
             crossing[n] = None
