@@ -88,7 +88,8 @@ def test_the_quick_run_reports_the_active_limits(tmp_path):
 
 @pytest.mark.slow
 def test_the_full_study(tmp_path):
-    """The study as docs/optimization.md reports it (about 10 min on 2 cores)."""
+    """The study as docs/optimization.md reports it (337 s on 2 cores with a cold code cache,
+    about 280 s warm)."""
     out = tmp_path / "rig"
     assert _script().main(["--out", str(out), "--workers", "2"]) == 0
     data = _check_summary(out, quick=False)
