@@ -118,7 +118,7 @@ def limit_table(report: dict, case) -> dict:
 def run_compare(study, solver: str, workers: int, compiler, verify: bool) -> tuple[dict, dict]:
     """:func:`drillopt.optim.run.compare`'s steps and plain data (the same keys), keeping the
     two problems' evaluators (their worker pools and compiled Functions) for parts 2 and 3."""
-    from drillopt.optim.run import grid_verification, optimize, out_of_sample
+    from drillopt.optim.run import grid_verification, optimize, optimum_entry, out_of_sample
 
     t0 = time.perf_counter()
     pool = workers if workers > 1 else None
@@ -143,23 +143,7 @@ def run_compare(study, solver: str, workers: int, compiler, verify: bool) -> tup
         oos = out_of_sample(
             study, res.z, workers=workers, executor=executor, crit=crit, compiler=compiler
         )
-        out[name] = {
-            **res.report["setpoint"],
-            "expected_rop_m_per_s": oos["expected_rop_m_per_s"],
-            "expected_rop_m_per_h": oos["expected_rop_m_per_h"],
-            "p_stick_slip": oos["p_stick_slip"],
-            "p_buckling": oos["p_buckling"],
-            "hole_cleaning_margin": oos["hole_cleaning_margin"],
-            "pump_margin_pa": oos["pump_margin_pa"],
-            "max_top_drive_torque_n_m": oos["max_top_drive_torque_n_m"],
-            "mean_mse_pa": oos["mean_mse_pa"],
-            "active_limits": list(res.report["active_limits"]),
-            "solver_status": res.status,
-            "solver_success": res.success,
-            "in_sample": res.report,
-            "out_of_sample": oos,
-            "solve": {k: v for k, v in res.to_dict().items() if k != "report"},
-        }
+        out[name] = optimum_entry(res, oos)  # what drillopt compare reports of an optimum
     if verify:
         log("verification grid (same scenarios as the robust problem)...")
         out["verification"] = grid_verification(study, evaluators["robust"], results["robust"].z)

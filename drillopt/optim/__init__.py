@@ -99,6 +99,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "compare",
             "grid_verification",
             "optimize",
+            "optimum_entry",
             "out_of_sample",
             "setpoint_dict",
         ],

@@ -454,6 +454,30 @@ def _p_over(study: Study, name: str, samples: np.ndarray) -> float | None:
     return float(np.mean(samples > bound))
 
 
+def optimum_entry(res: SolveResult, oos: dict) -> dict:
+    """One optimum of :func:`compare`: its setpoint, the out-of-sample figures a driller reads
+    (from :func:`out_of_sample`), the active limits, the solver's status, and the in-sample
+    report, out-of-sample record and solve in full (plain data)."""
+    return {
+        **res.report["setpoint"],
+        "expected_rop_m_per_s": oos["expected_rop_m_per_s"],
+        "expected_rop_m_per_h": oos["expected_rop_m_per_h"],
+        "p_stick_slip": oos["p_stick_slip"],
+        "p_buckling": oos["p_buckling"],
+        "hole_cleaning_margin": oos["hole_cleaning_margin"],
+        "pump_margin_pa": oos["pump_margin_pa"],
+        "max_top_drive_torque_n_m": oos["max_top_drive_torque_n_m"],
+        "mean_mse_pa": oos["mean_mse_pa"],
+        # the limits at their bounds at the optimum (Formulation.report)
+        "active_limits": list(res.report["active_limits"]),
+        "solver_status": res.status,
+        "solver_success": res.success,
+        "in_sample": res.report,
+        "out_of_sample": oos,
+        "solve": {k: v for k, v in res.to_dict().items() if k != "report"},
+    }
+
+
 def compare(
     study: Study,
     solver: str = "ipopt",
@@ -510,24 +534,7 @@ def compare(
     for name, res in results.items():
         say(f"out-of-sample Monte Carlo of the {name} setpoint...")
         oos = out_of_sample(study, res.z, workers=workers, crit=crit, compiler=compiler)
-        out[name] = {
-            **res.report["setpoint"],
-            "expected_rop_m_per_s": oos["expected_rop_m_per_s"],
-            "expected_rop_m_per_h": oos["expected_rop_m_per_h"],
-            "p_stick_slip": oos["p_stick_slip"],
-            "p_buckling": oos["p_buckling"],
-            "hole_cleaning_margin": oos["hole_cleaning_margin"],
-            "pump_margin_pa": oos["pump_margin_pa"],
-            "max_top_drive_torque_n_m": oos["max_top_drive_torque_n_m"],
-            "mean_mse_pa": oos["mean_mse_pa"],
-            # the limits at their bounds at the optimum (Formulation.report)
-            "active_limits": list(res.report["active_limits"]),
-            "solver_status": res.status,
-            "solver_success": res.success,
-            "in_sample": res.report,
-            "out_of_sample": oos,
-            "solve": {k: v for k, v in res.to_dict().items() if k != "report"},
-        }
+        out[name] = optimum_entry(res, oos)
     if verify:
         say("verification grid (same scenarios as the robust problem)...")
         out["verification"] = grid_verification(study, evaluators["robust"], results["robust"].z)
@@ -540,6 +547,7 @@ __all__ = [
     "compare",
     "grid_verification",
     "optimize",
+    "optimum_entry",
     "out_of_sample",
     "case_with_gains",
     "setpoint_dict",
