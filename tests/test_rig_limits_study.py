@@ -79,6 +79,7 @@ def _check_summary(out: Path, quick: bool) -> dict:
     return data
 
 
+@pytest.mark.slow  # a study run (about 12 s): the slow tier, with the full study
 def test_the_quick_run_reports_the_active_limits(tmp_path):
     out = tmp_path / "rig"
     assert _script().main(["--quick", "--out", str(out)]) == 0

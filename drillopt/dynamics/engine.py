@@ -169,7 +169,8 @@ class Engine:
         else:
             self.lanes = None
             self.compiled = compiled(self.kernel.chunk, cc)
-        self.start: CompiledFunction = compiled(self.kernel.start, cc)
+        # the start (step 0 observed) runs once per run: -O1 compiles it in 0.8 s, not 1.05
+        self.start: CompiledFunction = compiled(self.kernel.start, cc, flags=("-O1",))
 
     @property
     def backend(self) -> str:
