@@ -33,7 +33,7 @@ from drillopt.dynamics.newmark import BETA, CONSTANTS, build_functions
 from drillopt.dynamics.reference import NumpyReference
 from drillopt.dynamics.results import Result, stick_slip_metrics
 from drillopt.dynamics.simulation import SimulationError, simulate, simulator
-from drillopt.dynamics.system import DynamicsOptions, reduced_system
+from drillopt.dynamics.system import N_PARAMETERS, P_INDEX, DynamicsOptions, reduced_system
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model
 
@@ -447,6 +447,14 @@ FD_STEPS = 10.0 ** -np.arange(0, 9)
 #: largest steps: 10 kN of bit force (10 %), 1 rad/s (10 % of Omega), 10 kN of hook-load
 #: deviation (2 sigma of the seed's hook load)
 FD_SCALE = {0: 1e4, 2: 1.0, 3: 1e4}
+#: the model parameters' largest steps, as fractions of their case values (10 %): the bit-rock
+#: constants a2 and a4 and the mass-proportional damping (the stabilizers' stiffness has no
+#: effect on this straight string: test_model_parameters_numpy_reference checks it)
+FD_RELATIVE = {
+    P_INDEX["bit_rock_a2"]: 0.1,
+    P_INDEX["bit_rock_a4"]: 0.1,
+    P_INDEX["rayleigh_mass"]: 0.1,
+}
 FD_RUN_STEPS = 400  # 0.4 s at dt = 1e-3
 
 
@@ -461,16 +469,17 @@ def fd_study(request, systems):
     s = systems(start=request.param)
     n = s.n
     roll = s.sym.rollout(FD_RUN_STEPS)
-    p = ca.MX.sym("p", 6)
+    p = ca.MX.sym("p", N_PARAMETERS)
     out = s.sym.setup(p)
     final = roll(out[-1], 0.0, p, *out[:-1])[0][: 2 * n, -1]
     F = ca.Function("final_state", [p], [final])
     J = np.array(ca.Function("dfinal_dp", [p], [ca.jacobian(final, p)])(s.p))
     err = {}
-    for j, scale in FD_SCALE.items():
+    scales = {**FD_SCALE, **{j: f * abs(s.p[j]) for j, f in FD_RELATIVE.items()}}
+    for j, scale in scales.items():
         e = []
         for r in FD_STEPS:
-            dp = np.zeros(6)
+            dp = np.zeros(N_PARAMETERS)
             dp[j] = r * scale
             fd = (dense(F(s.p + dp)) - dense(F(s.p - dp))) / (2 * r * scale)
             e.append(rel(fd, J[:, j]))
@@ -487,7 +496,19 @@ def fd_study(request, systems):
             pk[j] += k * np.spacing(pk[j])
             spread.append(np.abs(dense(F(pk)) - f0).max())
     noise = float(max(spread))
-    return {"start": request.param, "J": J, "err": err, "noise": noise}
+    return {"start": request.param, "J": J, "err": err, "noise": noise, "scale": scales}
+
+
+@pytest.mark.parametrize("j", FD_RELATIVE, ids=["a2", "a4", "rayleigh_alpha"])
+def test_ad_matches_finite_differences_model_parameters(fd_study, j):
+    """The model parameters of p: the AD column is not zero, and the best central difference
+    over the steps agrees with it to 1e-8 of max |dx/dp| (the response to alpha_R at the steady
+    start is so nearly linear that the FD error is at round-off from the largest step on, so the
+    truncation model of test_ad_matches_finite_differences does not apply; measured best errors
+    4e-11 .. 7e-10)."""
+    col = np.abs(fd_study["J"][:, j]).max()
+    assert col > 0
+    assert fd_study["err"][j].min() < 1e-8, fd_study["err"][j]
 
 
 @pytest.mark.parametrize("j", [0, 2, 3], ids=["bit_force", "rotary_speed", "hook_deviation"])
@@ -514,7 +535,7 @@ def test_ad_matches_finite_differences(fd_study, j):
     table = " ".join(f"{x:.1e}" for x in err)
     assert 50 < err[0] / err[1] < 200, table  # truncation regime at the two largest steps
     c_t = err[0] / r[0] ** 2
-    c_n = fd_study["noise"] / (FD_SCALE[j] * np.abs(fd_study["J"][:, j]).max())
+    c_n = fd_study["noise"] / (fd_study["scale"][j] * np.abs(fd_study["J"][:, j]).max())
     model = c_t * r**2 + c_n / r
     i = int(np.argmin(model))
     info = (
@@ -775,3 +796,59 @@ def test_divergence_message_names_lateral_w_plane(case, model):
     x[i_w] = 1e13  # a modal displacement over the divergence limit, w plane only
     msg = sim._describe_divergence(x, 5, sim.parameters())
     assert "lateral displacement" in msg.split("quantities out of range:")[1], msg
+
+
+#: non-case values of every model parameter of p (docs/uncertainty.md "Where each input
+#: enters"): factors on the case's values, the eccentricity in m
+MODEL_CHANGES = {
+    "bit_rock_a1": 1.2,
+    "bit_rock_a2": 0.8,
+    "bit_rock_a3": 1.1,
+    "bit_rock_a4": 1.3,
+    "bit_rock_a5": 0.7,
+    "contact_friction": 400.0,  # 0.2 instead of 5e-4: the rubbing torque matters
+    "rayleigh_mass": 2.0,
+    "rayleigh_stiffness": 0.5,
+    "stabilizer_stiffness_factor": 0.25,
+}
+
+
+def test_model_parameters_numpy_reference(case, model):
+    """The model parameters of p (a1..a5, friction, eccentricity, Rayleigh, stabilizer) moved
+    away from the case's values, in a run with impacts and a random-eccentricity unbalance
+    term: CasADi's setup and 300-step rollout against the NumPy reference, which reads the
+    same entries of p with its own code (the matrices in NumPy); and the run differs from the
+    case's (each entry is read)."""
+    rs = reduced_system(
+        case,
+        model.reduced,
+        options(initial_deflection=CONTACT_DEFLECTION, eccentricity_input=True),
+    )
+    sym = build_functions(rs)
+    p0 = rs.default_parameters(case)
+    p = p0.copy()
+    for name, f in MODEL_CHANGES.items():
+        p[P_INDEX[name]] *= f
+    p[P_INDEX["eccentricity"]] = 5e-3
+    assert p0[P_INDEX["eccentricity"]] == 0.0
+    out = sym.setup(p)
+    ref = NumpyReference(rs, p)
+    K = dense(out[CONSTANTS.index("K")])
+    assert rel(K, ref.K) < TOL
+    assert rel(dense(out[CONSTANTS.index("C")]), ref.C) < TOL
+    x0 = dense(out[-1])
+    assert rel(x0, ref.initial_state()) < TOL
+    N = 300
+    X, lam, its, conv = (np.array(o) for o in sym.rollout(N)(x0, 0.0, p, *out[:-1]))
+    Xr, lamr, itsr, convr = ref.run(N, x0=x0)
+    assert conv.all() and convr.all()
+    n = rs.n
+    assert rel(X.T[:, : 2 * n], Xr[:, : 2 * n]) < TOL
+    assert rel(lam.ravel(), lamr) < TOL
+    # the same run at the case's values differs: each change is seen
+    for name in (*MODEL_CHANGES, "eccentricity"):
+        q = p.copy()
+        q[P_INDEX[name]] = p0[P_INDEX[name]]
+        out_q = sym.setup(q)
+        Xq = np.array(sym.rollout(N)(dense(out_q[-1]), 0.0, q, *out_q[:-1])[0])
+        assert rel(Xq, X) > 1e-9, name

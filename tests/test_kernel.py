@@ -19,7 +19,7 @@ from drillopt.dynamics.kernel import (
 from drillopt.dynamics.newmark import CONSTANTS, FREE_MARGIN, contact_free_bound
 from drillopt.dynamics.results import series_metrics
 from drillopt.dynamics.simulation import simulator
-from drillopt.dynamics.system import DynamicsOptions
+from drillopt.dynamics.system import P_INDEX, DynamicsOptions
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model
 
@@ -94,7 +94,11 @@ def test_batch_needs_one_bit_force_and_flow(model):
     sim = _sim(model, SEED)
     eng = Engine(sim.system, sim.symbolic, sim.setup, 2, 50, ("rop",), compiler=None)
     P = np.stack([sim.parameters(), sim.parameters(bit_force=50e3)])
-    with pytest.raises(ValueError, match="one \\(f_c, U_in, k_p, k_i\\) per batch"):
+    with pytest.raises(ValueError, match="different bit_force, expected one value per batch"):
+        eng.run(P)
+    P = np.stack([sim.parameters(), sim.parameters()])
+    P[1, P_INDEX["rayleigh_mass"]] *= 2
+    with pytest.raises(ValueError, match="different rayleigh_mass, expected one value"):
         eng.run(P)
     with pytest.raises(ValueError, match="expected 1 to 2"):
         eng.run(np.repeat(P[:1], 3, axis=0))

@@ -489,7 +489,7 @@ def test_in_memory_study(study, serial_store):
         ({"save_every": 0}, "save_every"),
         ({"seed": -1}, "seed"),
         ({"seed": 1.5}, "seed"),
-        ({"sigma": 0.0}, "sigma"),
+        ({"sigma": -1.0}, "sigma"),
         ({"sigma": 100e3}, "sigma"),
     ],
 )

@@ -16,7 +16,7 @@ import pytest
 
 from drillopt.dynamics.compile import find_compiler
 from drillopt.dynamics.simulation import simulator
-from drillopt.dynamics.system import DynamicsOptions
+from drillopt.dynamics.system import N_PARAMETERS, DynamicsOptions
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model
 
@@ -155,11 +155,11 @@ def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
     win = Window(t_start=0.2, t_end=0.4, dt=opts.dt)
     fun = quantity_function(rs, sym, win, tau_speed=0.05, tau_force=500.0, chunk=100)
     jac = jacobian_function(fun)
-    p0 = np.array([100e3, 1.5, 100 * np.pi / 30, 0.0, 0.0, 0.0])  # ideal top drive: no gains
+    p0 = rs.parameter_rows([100e3, 1.5, 100 * np.pi / 30, 0.0])[0]  # ideal top drive: no gains
     q0, J = (np.array(x) for x in jac(p0))
     # the optimiser's forward sensitivities (CasADi's step.forward with the nonlinear forces)
     sens = sensitivity_function(rs, sym, win, 0.05, 500.0, directions=4, chunk=100)
-    q1, dq = (np.array(x) for x in sens(p0, np.eye(6)[:, :4]))
+    q1, dq = (np.array(x) for x in sens(p0, np.eye(N_PARAMETERS)[:, :4]))
     J = J[:, :4]
     assert np.array_equal(q0, q1, equal_nan=True)  # the lateral quantities, not asked: NaN
     scale = np.abs(J).max(axis=1)
@@ -167,7 +167,7 @@ def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
     assert np.max(np.abs(dq - J)[rows] / scale[rows, None]) <= 1e-14
     i_rop = QUANTITIES.index("rop")
     for j, h in ((0, 10.0), (2, 1e-3)):
-        dp = np.zeros(6)
+        dp = np.zeros(N_PARAMETERS)
         dp[j] = h
         fd = (np.array(fun(p0 + dp)) - np.array(fun(p0 - dp))).ravel()[i_rop] / (2 * h)
         assert abs(J[i_rop, j] - fd) <= 1e-5 * abs(J[i_rop, j]) + 1e-14

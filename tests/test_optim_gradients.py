@@ -68,7 +68,12 @@ except ModuleNotFoundError:  # pragma: no cover - python 3.10
 
 from drillopt.dynamics.compile import compiled
 from drillopt.dynamics.newmark import build_functions
-from drillopt.dynamics.system import DynamicsOptions, reduced_system
+from drillopt.dynamics.system import (
+    N_PARAMETERS,
+    DynamicsOptions,
+    case_model_values,
+    reduced_system,
+)
 from drillopt.fe.fluid import fluid_state
 from drillopt.io.casefile import load_case
 from drillopt.optim.formulation import Formulation
@@ -285,20 +290,28 @@ def scenario(case, model):
         sym=sym,
         window=window,
         fun=_padded(compiled(fun).function),
-        jac=lambda p: sens(np.concatenate([p, np.zeros(6 - len(p))]), np.eye(6)[:, :4]),
+        jac=lambda p: sens(_pad(p), np.eye(N_PARAMETERS)[:, :4]),
     )
+
+
+#: p's entries after (f_c, U_in, Omega, dW): an ideal top drive's gains (unused) and the seed
+#: case's model parameters
+TAIL = np.array([0.0, 0.0, *case_model_values(load_case("ritto2009"))])
+
+
+def _pad(p) -> np.ndarray:
+    p = np.asarray(p, float)
+    return p if p.size == N_PARAMETERS else np.concatenate([p, TAIL[p.size - 4 :]])
 
 
 def _padded(fun):
     """The quantity Function called with p = (f_c, U_in, Omega, dW): the top drive's gains (an
-    ideal one's, unused) appended."""
-    return lambda p: fun(np.concatenate([np.asarray(p, float), np.zeros(6 - len(p))]))
+    ideal one's, unused) and the case's model parameters appended."""
+    return lambda p: fun(_pad(p))
 
 
 def quantities(fun, p) -> dict[str, float]:
-    p = np.asarray(p, float)
-    if p.size < 6:  # (f_c, U_in, Omega, dW): the ideal top drive's gains appended (unused)
-        p = np.concatenate([p, np.zeros(6 - p.size)])
+    p = _pad(p)
     q = np.array(fun(p)).ravel()
     return dict(zip(QUANTITIES, q, strict=True))
 
@@ -787,7 +800,7 @@ def test_evaluator_matches_the_quantity_function(evaluator_study, scenario):
         [
             np.repeat(np.asarray(es.z0, float)[:, None], K, axis=1),
             sc.deviations,
-            np.zeros((2, K)),  # the gains of the ideal top drive (unused)
+            np.repeat(TAIL[:, None], K, axis=1),  # ideal gains (unused), the case's model
         ]
     )
     Q = np.array(es.ev.fun(P))

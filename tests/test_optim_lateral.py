@@ -14,7 +14,7 @@ import pytest
 import tomllib
 
 from drillopt.dynamics.simulation import simulator
-from drillopt.dynamics.system import DynamicsOptions
+from drillopt.dynamics.system import N_PARAMETERS, DynamicsOptions
 from drillopt.fe.fluid import fluid_state
 from drillopt.io.casefile import load_case
 from drillopt.lateral.stress import run_stresses
@@ -109,14 +109,14 @@ def test_lateral_tangents_match_finite_differences(unbalanced):
     fun = quantity_function(sim.system, sim.symbolic, win, 0.1, 100.0, lateral=lat)
     sen = sensitivity_function(sim.system, sim.symbolic, win, 0.1, 100.0, directions=4, lateral=lat)
     p = np.array(sim.parameters(bit_force=90e3, hook_load_deviation=1e3), float).ravel()
-    q, dq = (np.array(x) for x in sen(p, np.eye(6)[:, :4]))
+    q, dq = (np.array(x) for x in sen(p, np.eye(N_PARAMETERS)[:, :4]))
     np.testing.assert_array_equal(q.ravel(), np.array(fun(p)).ravel())
     for name in ("contact_force_max_smooth", "von_mises_max_smooth"):
         i = QUANTITIES.index(name)
         scale = np.abs(dq[i]).max()
         assert scale > 0, name
         for j, h in enumerate(FD_STEPS):
-            e = np.zeros(6)
+            e = np.zeros(N_PARAMETERS)
             e[j] = h
             fd = (_q(fun, p + e)[name] - _q(fun, p - e)[name]) / (2 * h)
             assert abs(fd - dq[i, j]) <= FD_TOL * scale, (name, j, fd, dq[i, j])

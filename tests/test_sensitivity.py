@@ -74,7 +74,8 @@ def test_directions_combine_linearly(systems):
     sim, win, _ = systems["steady"]
     sen = sensitivity_function(sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=3, chunk=100)
     p = sim.parameters()
-    seeds = np.array([[1.0, 0, 0], [0, 1, 0], [0, 0, 1], [-0.7, 0, 0], [0, 0, 0], [0, 0, 0]])
+    seeds = np.zeros((N_PARAMETERS, 3))
+    seeds[:4] = [[1.0, 0, 0], [0, 1, 0], [0, 0, 1], [-0.7, 0, 0]]
     _, dq = sen(p, seeds)
     sen4 = sensitivity_function(
         sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=4, chunk=100

@@ -145,7 +145,7 @@ def _reflection(attachment: bool, freqs_hz) -> tuple[np.ndarray, np.ndarray]:
     opts = DynamicsOptions(dt=dt, t_end=t_end, bit_rock=False, contact=False, damping=False)
     rs = reduced_system(case, model.reduced, opts)
     sym = build_functions(rs)
-    p = np.array([0.0, 0.0, 0.0, 0.0, KP_ROD, KI_ROD])
+    p = rs.parameter_rows([0.0, 0.0, 0.0, 0.0, KP_ROD, KI_ROD])[0]
     consts = sym.setup(p)[:-1]
     sec = case.sections[0]
     G, rho = sec.material.shear_modulus, sec.material.density

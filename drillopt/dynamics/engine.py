@@ -34,7 +34,7 @@ from drillopt.dynamics.kernel import (
 )
 from drillopt.dynamics.lanekernel import lane_flags, lane_kernel_code
 from drillopt.dynamics.newmark import CONSTANTS, SymbolicSystem
-from drillopt.dynamics.system import ReducedSystem
+from drillopt.dynamics.system import PARAMETERS, SHARED_ENTRIES, ReducedSystem
 
 
 def check_window(window: tuple[float, float] | None, t_end: float) -> tuple[float, float]:
@@ -182,11 +182,13 @@ class Engine:
 
     def _setup(self, P: np.ndarray):
         """Per-column x0 and f_const, and the shared constants (checked shared)."""
-        if not all(np.all(P[:, i] == P[0, i]) for i in (0, 1, 4, 5)):
+        differ = [PARAMETERS[i] for i in SHARED_ENTRIES if not np.all(P[:, i] == P[0, i])]
+        if differ:
             raise ValueError(
-                "p: got columns with different bit forces, flows or top-drive gains, expected "
-                "one (f_c, U_in, k_p, k_i) per batch (the matrices are shared; Omega and the "
-                "hook-load deviation may differ)"
+                f"p: got columns with different {', '.join(differ)}, expected one value per "
+                "batch of each entry that enters the matrices ("
+                + ", ".join(PARAMETERS[i] for i in SHARED_ENTRIES)
+                + "; the other entries may differ)"
             )
         i_fc = CONSTANTS.index("f_const")
         outs = [self.setup.function(p) for p in P]

@@ -209,7 +209,7 @@ def observe_function(rs: ReducedSystem) -> ca.Function:
     rop = ca.dot(ca.DM(rs.rows["bit_axial"]), x1[n : 2 * n])
     w = ca.dot(ca.DM(rs.rows["bit_torsion"]), x1[n : 2 * n])
     if rs.options.bit_rock:
-        f_bit, t_bit = bit_rock(rop, w, *rs.bit_rock)
+        f_bit, t_bit = bit_rock(rop, w, *rs.bit_rock_constants(p))
     else:
         f_bit, t_bit = ca.SX(0), ca.SX(0)
     # the top drive: its speed b^T v (Omega for an ideal one), torque and power
@@ -399,7 +399,7 @@ def batch_kernel(
     )
     lateral = ca.Function.if_else("lateral_switch", lat_zero, lat_b)
     observe = observe_function(rs).map("observe_b", "serial", B, [6, 8], [])
-    tu, om = ca.MX.sym("t"), ca.MX.sym("omega")
+    tu, om = ca.MX.sym("t"), ca.MX.sym("p", N_PARAMETERS)
     unb = ca.Function("unbalance", [tu, om], [unbalance_force(rs, tu, om)])
     unb_b = unb.map("unbalance_b", "serial", B, [0], [])
 
@@ -449,7 +449,7 @@ def batch_kernel(
         g_ctl, tlin = controller_terms(rs.rows["top_torsion"], qt, vt, t1, ps, f_const[n, :])
         forces_const = forces_const + g_ctl
         extra = [tlin]
-    g = forces_const + unb_b(t1, ps[2, :]) - ca.mtimes(cs["C"], vt) - ca.mtimes(cs["K"], qt)
+    g = forces_const + unb_b(t1, ps) - ca.mtimes(cs["C"], vt) - ca.mtimes(cs["K"], qt)
     al = ca.mtimes(cs["P"], g)
     ll = ca.mtimes(cs["Pl"], g)
     ak, fk = a, ca.MX.zeros(n, B)

@@ -100,7 +100,7 @@ def step_functions(rs: ReducedSystem, sym: SymbolicSystem) -> dict[str, ca.Funct
     if ctl_on:
         g_ctl, tlin = controller_terms(rs.rows["top_torsion"], qt, vt, t1, ps, f_const[n])
         forces_const = forces_const + g_ctl
-    unb = unbalance_force(rs, t1, ps[2])
+    unb = unbalance_force(rs, t1, ps)
     g = forces_const + unb - ca.mtimes(mats["C"], vt) - ca.mtimes(mats["K"], qt)
     al = ca.mtimes(mats["P"], g)
     ll = ca.mtimes(mats["Pl"], g)

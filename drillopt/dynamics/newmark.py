@@ -113,6 +113,9 @@ class SymbolicSystem:
 
 
 def _matrices(rs: ReducedSystem, p):
+    """M, C, K at the setpoint and model parameters of p (docs/model.md section 7): the
+    Rayleigh coefficients and the stabilizers' stiffness factor from p, on the fixed basis
+    (docs/uncertainty.md "Where each input enters")."""
     red = rs.reduced
     f_c, u_in = p[0], p[1]
     # exact zeros (between the independent blocks of the basis) are dropped structurally
@@ -122,10 +125,15 @@ def _matrices(rs: ReducedSystem, p):
         + u_in**2 * _sparse_dm(red.stiffness_u2)
         - f_c * _sparse_dm(red.stiffness_fc)
     )
+    if red.stiffness_stab is not None:
+        # the stabilizers' springs scaled by s: K_0 holds them once, so (s - 1) K_stab is added
+        # (exact zeros at the case's s = 1: the same numbers)
+        s_stab = rs.model_value(p, "stabilizer_stiffness_factor")
+        K = K + (s_stab - 1.0) * _sparse_dm(red.stiffness_stab)
     if rs.options.damping:
         C = (
-            red.rayleigh_mass * M
-            + red.rayleigh_stiffness * K
+            rs.model_value(p, "rayleigh_mass") * M
+            + rs.model_value(p, "rayleigh_stiffness") * K
             + _sparse_dm(red.fluid_damping_0)
             + u_in * _sparse_dm(red.fluid_damping_u)
             + _sparse_dm(red.rigid_damping)
@@ -141,20 +149,21 @@ def _generalized_forces(rs: ReducedSystem, q, v, t, p, unbalance: bool = True):
     on SX and MX."""
     opts = rs.options
     rows = rs.rows
-    f_c, omega, dw = p[0], p[2], p[3]
+    f_c, dw = p[0], p[3]
     f = -_sparse_dm(rows["top_axial"]) * dw  # hook force deviation -(W_0 - w_0), upward
     if opts.bit_rock:
         rop = ca.dot(_sparse_dm(rows["bit_axial"]), v)
         w_bit = ca.dot(_sparse_dm(rows["bit_torsion"]), v)
-        f_bit, t_bit = bit_rock(rop, w_bit, *rs.bit_rock)
+        f_bit, t_bit = bit_rock(rop, w_bit, *rs.bit_rock_constants(p))
         f += _sparse_dm(rows["bit_axial"]) * (f_bit + f_c) + _sparse_dm(rows["bit_torsion"]) * t_bit
-    f += _contact_force(rs, q, v)
+    f += _contact_force(rs, q, v, p)
     if unbalance:
-        f += unbalance_force(rs, t, omega)
+        f += unbalance_force(rs, t, p)
     return f
 
 
-def _contact_force(rs: ReducedSystem, q, v):
+def _contact_force(rs: ReducedSystem, q, v, p):
+    """The contact forces at every node on the basis, the friction mu_ip from p."""
     if not rs.options.contact:
         return ca.DM.zeros(rs.n)
     Pv, Pw, Px = (_sparse_dm(rs.rows[k]) for k in ("v", "w", "torsion"))
@@ -164,17 +173,19 @@ def _contact_force(rs: ReducedSystem, q, v):
         ca.mtimes(Px, v),
         ca.DM(rs.clearance),
         rs.contact_stiffness,
-        rs.contact_friction,
+        rs.model_value(p, "contact_friction"),
         ca.DM(rs.outer_radius),
     )
     return ca.mtimes(Pv.T, f_y) + ca.mtimes(Pw.T, f_z) + ca.mtimes(Px.T, t_x)
 
 
-def unbalance_force(rs: ReducedSystem, t, omega):
-    """The mass-unbalance force of the collar eccentricity at speed omega and time t (modal)."""
-    if not np.any(rs.unbalance):
+def unbalance_force(rs: ReducedSystem, t, p):
+    """The mass-unbalance force of the collar eccentricity at time t (modal): the speed Omega
+    and the eccentricity e from p, amplitude rho A l e Omega^2 per collar node."""
+    if not rs.has_unbalance:
         return ca.DM.zeros(rs.n)
-    amp = ca.DM(rs.unbalance) * omega**2
+    omega = p[2]
+    amp = ca.DM(rs.unbalance_shape) * rs.model_value(p, "eccentricity") * omega**2
     Pv, Pw = _sparse_dm(rs.rows["v"]), _sparse_dm(rs.rows["w"])
     return ca.mtimes(Pv.T, amp * ca.cos(omega * t)) + ca.mtimes(Pw.T, amp * ca.sin(omega * t))
 
@@ -213,7 +224,7 @@ def _initial_state(rs: ReducedSystem, p, M, C, K, nl: NonlinearFunctions | None 
     rest, the twist's shortening E I_p theta_x'^2 / 2, is about 16 N at the seed's point)."""
     n, rows, opts = rs.n, rs.rows, rs.options
     f_c, omega, dw = p[0], p[2], p[3]
-    a1, a2, a3, _, _, e = rs.bit_rock
+    a1, a2, a3, _, _, e = rs.bit_rock_constants(p)
     q0 = ca.MX.zeros(n)
     v0 = ca.MX.zeros(n)
     b = _sparse_dm(rows["top_torsion"])
@@ -369,7 +380,7 @@ def correction_body(
     tl = ca.SX.sym("tlin") if ctl else None
     q_k = q_t + BETA * h * h * a_k
     v_k = v_t + GAMMA * h * a_k
-    f_rest = _contact_force(rs, q_k, v_k) if with_contact else ca.SX.zeros(n)
+    f_rest = _contact_force(rs, q_k, v_k, ps) if with_contact else ca.SX.zeros(n)
     if nl is not None:
         # the full nonlinear forces f_ke + f_se at the iterate, by fixed point with the contacts
         # (an input here; the MX wrapper below evaluates the mapped Function)
@@ -381,7 +392,7 @@ def correction_body(
         y = ca.SX.sym("y", m)
         parts = []
         if opts.bit_rock:
-            f_bit, t_bit = bit_rock(y[0], y[1], *rs.bit_rock)
+            f_bit, t_bit = bit_rock(y[0], y[1], *rs.bit_rock_constants(ps))
             parts += [f_bit + ps[0], t_bit]
         if ctl:
             # the saturation's excess D(T) = sat(T) - T of the motor torque at the top speed
@@ -547,12 +558,7 @@ def build_functions(rs: ReducedSystem) -> SymbolicSystem:
     # the multiplier would carry an undamped step-to-step alternation fed by the round-off of
     # b^T q (it grows with Omega t)
     r_c = 0.0
-    g = (
-        forces_const
-        + unbalance_force(rs, tm, pm[2])
-        - ca.mtimes(cs["C"], vt)
-        - ca.mtimes(cs["K"], qt)
-    )
+    g = forces_const + unbalance_force(rs, tm, pm) - ca.mtimes(cs["C"], vt) - ca.mtimes(cs["K"], qt)
     al = ca.mtimes(cs["P"], g) + cs["pc"] * r_c
     ll = ca.mtimes(cs["Pl"], g) + cs["sc"] * r_c
     ak, fk = a, ca.MX.zeros(n)

@@ -32,13 +32,26 @@ class NumpyReference:
                 "has no f_ke, f_se (they are checked against drillopt.fe.nonlinear_reference)"
             )
         self.rs = rs
-        self.p = np.asarray(p, float)
+        self.p = rs.parameter_rows(np.asarray(p, float))[0]
         red, opts = rs.reduced, rs.options
         f_c, u_in = self.p[0], self.p[1]
         n = rs.n
         self.M = red.mass
         self.K = red.stiffness(f_c, u_in)
-        self.C = red.damping(f_c, u_in) if opts.damping else np.zeros((n, n))
+        if red.stiffness_stab is not None:
+            self.K = self.K + (rs.model_value(self.p, "stabilizer_stiffness_factor") - 1.0) * (
+                red.stiffness_stab
+            )
+        if opts.damping:
+            self.C = (
+                rs.model_value(self.p, "rayleigh_mass") * self.M
+                + rs.model_value(self.p, "rayleigh_stiffness") * self.K
+                + red.fluid_damping_0
+                + u_in * red.fluid_damping_u
+                + red.rigid_damping
+            )
+        else:
+            self.C = np.zeros((n, n))
         h = opts.dt
         self.b = rs.rows["top_torsion"]
         self.B = np.vstack([rs.rows["bit_axial"], rs.rows["bit_torsion"]])
@@ -53,7 +66,7 @@ class NumpyReference:
     # -- forces ----------------------------------------------------------------------------
     def bit_forces(self, y: np.ndarray) -> np.ndarray:
         """(f_bit + f_c, t_bit) at bit speeds y = (rop, w_bit)."""
-        f_bit, t_bit = bit_rock(y[0], y[1], *self.rs.bit_rock)
+        f_bit, t_bit = bit_rock(y[0], y[1], *self.rs.bit_rock_constants(self.p))
         return np.array([f_bit + self.p[0], t_bit])
 
     def bit_jacobian(self, y: np.ndarray, eps: float = 1e-7) -> np.ndarray:
@@ -76,17 +89,17 @@ class NumpyReference:
             Px @ v,
             rs.clearance,
             rs.contact_stiffness,
-            rs.contact_friction,
+            rs.model_value(self.p, "contact_friction"),
             rs.outer_radius,
         )
         return Pv.T @ f_y + Pw.T @ f_z + Px.T @ t_x
 
     def unbalance_force(self, t: float) -> np.ndarray:
         rs = self.rs
-        if not np.any(rs.unbalance):
+        if not rs.has_unbalance:
             return np.zeros(rs.n)
         om = self.p[2]
-        amp = rs.unbalance * om**2
+        amp = rs.unbalance_shape * rs.model_value(self.p, "eccentricity") * om**2
         return rs.rows["v"].T @ (amp * np.cos(om * t)) + rs.rows["w"].T @ (amp * np.sin(om * t))
 
     def forces(self, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
@@ -111,7 +124,7 @@ class NumpyReference:
         rs, opts = self.rs, self.rs.options
         n, rows = rs.n, rs.rows
         f_c, omega, dw = self.p[0], self.p[2], self.p[3]
-        a1, a2, a3, _, _, e = rs.bit_rock
+        a1, a2, a3, _, _, e = rs.bit_rock_constants(self.p)
         q0, v0 = np.zeros(n), np.zeros(n)
         if rs.rigid_torsional >= 0:
             v0[rs.rigid_torsional] += omega / rows["top_torsion"][rs.rigid_torsional]
@@ -192,7 +205,7 @@ class NumpyReference:
 
     def _jacobian(self, y: np.ndarray) -> np.ndarray:
         """Exact Jacobian of the bit forces (closed form of seed eq. 15's derivatives)."""
-        a1, a2, a3, a4, a5, e = self.rs.bit_rock
+        a1, a2, a3, a4, a5, e = self.rs.bit_rock_constants(self.p)
         rop, w = y
         from drillopt.dynamics.forces import BIT_STOP_SPEED
 

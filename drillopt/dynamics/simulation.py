@@ -97,6 +97,7 @@ class Simulator:
                 hook_load_deviation,
                 g_p if k_p is None else k_p,
                 g_i if k_i is None else k_i,
+                *self.system.model_values,
             ],
             float,
         )

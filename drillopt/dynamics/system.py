@@ -35,7 +35,9 @@ from drillopt.reduced.modes import ReducedModel
 
 #: Order of the parameter vector p of every dynamics Function: the setpoints, the hook-load
 #: deviation and the gains of a controlled top drive (unused by an ideal one).
-PARAMETERS = (
+#: After them, the model parameters that a realisation may vary (:data:`MODEL_PARAMETERS`), the
+#: case's values by default.
+SETPOINT_PARAMETERS = (
     "bit_force",
     "inlet_velocity",
     "rotary_speed",
@@ -43,8 +45,33 @@ PARAMETERS = (
     "top_drive_kp",
     "top_drive_ki",
 )
+#: The model parameters in p (name -> unit), docs/uncertainty.md "Where each input enters": the
+#: bit-rock constants a1..a5 (seed eq. 15), the borehole friction mu_ip, the collar eccentricity
+#: (the rotating unbalance), the Rayleigh coefficients alpha_R, beta_R and a factor on the
+#: stabilizers' stiffness (1: the case's). They enter the step as Function inputs on the fixed
+#: basis: the first five per column; the last three (:data:`MATRIX_PARAMETERS`) through the
+#: matrices C and K, shared by a batch.
+MODEL_PARAMETERS = {
+    "bit_rock_a1": "m/s",
+    "bit_rock_a2": "m/(N s)",
+    "bit_rock_a3": "m/rad",
+    "bit_rock_a4": "N rad",
+    "bit_rock_a5": "N m",
+    "contact_friction": "1",
+    "eccentricity": "m",
+    "rayleigh_mass": "1/s",
+    "rayleigh_stiffness": "s",
+    "stabilizer_stiffness_factor": "1",
+}
+#: the model parameters that enter the matrices: one value per batch (as f_c, U_in and the gains)
+MATRIX_PARAMETERS = ("rayleigh_mass", "rayleigh_stiffness", "stabilizer_stiffness_factor")
+PARAMETERS = (*SETPOINT_PARAMETERS, *MODEL_PARAMETERS)
 #: the number of entries of p
 N_PARAMETERS = len(PARAMETERS)
+#: entry of each parameter in p
+P_INDEX = {name: i for i, name in enumerate(PARAMETERS)}
+#: the entries of p shared by the columns of a batch (they enter the matrices)
+SHARED_ENTRIES = (0, 1, 4, 5, *(P_INDEX[nm] for nm in MATRIX_PARAMETERS))
 #: the ``top_drive`` option: the case's top drive (None), or one of these
 TOP_DRIVE_CHOICES = ("ideal", "soft", "stiff")
 
@@ -99,6 +126,10 @@ class DynamicsOptions:
     top_drive : {"ideal", "soft", "stiff"} or None
         The top drive: None takes the case's ``[top_drive]``; "ideal" imposes the rotation;
         "soft" and "stiff" a controlled top drive with those tunings (docs/model.md section 11).
+    eccentricity_input : bool
+        Build the unbalance term even when the eccentricity is 0, so that a run may set its
+        eccentricity in p (entry "eccentricity", :data:`MODEL_PARAMETERS`): a random
+        eccentricity. Without it the term exists only when the eccentricity is > 0.
     """
 
     dt: float = 2e-3
@@ -117,6 +148,7 @@ class DynamicsOptions:
     nonlinear: bool | None = None
     kinematics: str | None = None
     top_drive: str | None = None
+    eccentricity_input: bool = False
 
     def __post_init__(self) -> None:
         problems = []
@@ -181,6 +213,11 @@ class ReducedSystem:
         R_ch - R_o and R_o at every node (m); a node at a joint takes the larger pipe.
     unbalance : numpy.ndarray
         rho A l e per node (kg m): the unbalance force is unbalance * Omega^2.
+    unbalance_shape : numpy.ndarray
+        rho A l per node of the collars (kg): ``unbalance`` per metre of eccentricity; the
+        step's unbalance force is unbalance_shape * e * Omega^2 with e from p.
+    model_values : tuple of float
+        The case's values of :data:`MODEL_PARAMETERS` (the defaults of p's last entries).
     hook_load_max : float
         w_2, the case's upper end of the hook-load support (N); the mean hook load of a
         setpoint is w_0 = w_2 - f_c (docs/model.md section 8).
@@ -215,10 +252,25 @@ class ReducedSystem:
     top_drive: TopDriveData | None = None
     bit_area: float = float("nan")
     rated_power: float = float("nan")
+    unbalance_shape: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    model_values: tuple[float, ...] = ()
 
     @property
     def n(self) -> int:
         return self.reduced.n_modes
+
+    @property
+    def has_unbalance(self) -> bool:
+        """Whether the step has the unbalance term (an eccentricity > 0, or an input)."""
+        return bool(np.any(self.unbalance) or self.options.eccentricity_input)
+
+    def model_value(self, p, name: str):
+        """Entry ``name`` of :data:`MODEL_PARAMETERS` of p (a NumPy or CasADi vector)."""
+        return p[P_INDEX[name]]
+
+    def bit_rock_constants(self, p) -> tuple:
+        """(a1, a2, a3, a4, a5, e) of a run: a1..a5 from p, the regularisation e the case's."""
+        return (*(p[P_INDEX[f"bit_rock_a{i}"]] for i in range(1, 6)), self.bit_rock[5])
 
     @property
     def gains(self) -> tuple[float, float]:
@@ -229,21 +281,32 @@ class ReducedSystem:
     def parameters(
         self, bit_force: float, inlet_velocity: float, rotary_speed: float, deviation: float = 0.0
     ) -> np.ndarray:
-        """p (:data:`PARAMETERS`) of a setpoint with the top drive's default gains."""
-        return np.array([bit_force, inlet_velocity, rotary_speed, deviation, *self.gains])
+        """p (:data:`PARAMETERS`) of a setpoint with the top drive's default gains and the
+        case's model parameters."""
+        return np.array(
+            [bit_force, inlet_velocity, rotary_speed, deviation, *self.gains, *self.model_values]
+        )
+
+    def default_vector(self) -> np.ndarray:
+        """p's defaults: zeros for the setpoint's four entries, then the default gains and the
+        case's model parameters."""
+        return self.parameters(0.0, 0.0, 0.0)
 
     def parameter_rows(self, P: np.ndarray) -> np.ndarray:
-        """(b, 4) rows (f_c, U_in, Omega, W_0 - w_0) completed with the default gains; (b, 6)
-        rows are returned as they are."""
+        """(b, 4) rows (f_c, U_in, Omega, W_0 - w_0) or (b, 6) rows with the gains, completed
+        with the defaults (:meth:`default_vector`); full rows are returned as they are."""
         P = np.atleast_2d(np.asarray(P, float))
         if P.shape[1] == N_PARAMETERS:
             return P
-        if P.shape[1] != 4:
+        if P.shape[1] not in (4, len(SETPOINT_PARAMETERS)):
             raise ValueError(
-                f"P: got rows of {P.shape[1]} entries, expected 4 (f_c, U_in, Omega, dW) or "
-                f"{N_PARAMETERS} ({', '.join(PARAMETERS)})"
+                f"P: got rows of {P.shape[1]} entries, expected 4 (f_c, U_in, Omega, dW), "
+                f"{len(SETPOINT_PARAMETERS)} (with the gains) or {N_PARAMETERS} "
+                f"({', '.join(PARAMETERS)})"
             )
-        return np.hstack([P, np.tile(self.gains, (P.shape[0], 1))])
+        out = np.tile(self.default_vector(), (P.shape[0], 1))
+        out[:, : P.shape[1]] = P
+        return out
 
     def default_parameters(self, case: Case) -> np.ndarray:
         """p of the case's operating point (deviation 0, the top drive's default gains)."""
@@ -252,6 +315,26 @@ class ReducedSystem:
             case.fluid.inlet_velocity,
             case.operating_point.rotary_speed,
         )
+
+
+def case_model_values(case: Case, eccentricity: float | None = None) -> tuple[float, ...]:
+    """The case's values of :data:`MODEL_PARAMETERS` (p's last entries): the bit-rock
+    constants, the friction, the eccentricity (``eccentricity``, default the case's), the
+    Rayleigh coefficients and the stabilizers' stiffness factor 1."""
+    br, dmp = case.bit_rock, case.damping
+    e = case.excitation.eccentricity if eccentricity is None else eccentricity
+    return (
+        br.a1,
+        br.a2,
+        br.a3,
+        br.a4,
+        br.a5,
+        case.contact.friction,
+        float(e),
+        dmp.rayleigh_mass,
+        dmp.rayleigh_stiffness,
+        1.0,
+    )
 
 
 def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) -> ReducedSystem:
@@ -281,11 +364,15 @@ def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) 
     for k, s in enumerate(secs):
         inside = (x >= bounds[k] - 1e-9 * bounds[-1]) & (x <= bounds[k + 1] + 1e-9 * bounds[-1])
         r_o[inside] = np.maximum(r_o[inside], s.outer_diameter / 2)
+    # the collars' (last section's) lumped masses: the unbalance per metre of eccentricity
+    last = secs[-1]
+    m_node = last.material.density * last.area * (last.length / last.elements)
+    idx = np.flatnonzero(x >= bounds[-2] - 1e-9 * bounds[-1])
+    shape = np.zeros(n_nodes)
+    shape[idx] = m_node
+    shape[idx[0]] *= 0.5
+    shape[idx[-1]] *= 0.5
     if options.eccentricity > 0:
-        last = secs[-1]
-        le = last.length / last.elements
-        m_node = last.material.density * last.area * le
-        idx = np.flatnonzero(x >= bounds[-2] - 1e-9 * bounds[-1])
         unb[idx] = m_node * options.eccentricity
         unb[idx[0]] *= 0.5
         unb[idx[-1]] *= 0.5
@@ -331,4 +418,6 @@ def reduced_system(case: Case, reduced: ReducedModel, options: DynamicsOptions) 
         top_drive=top_drive_data(case, reduced, rows, options.top_drive),
         bit_area=float(np.pi * case.borehole.diameter**2 / 4),
         rated_power=float(case.rig.rated_power),
+        unbalance_shape=shape,
+        model_values=case_model_values(case, options.eccentricity),
     )

@@ -341,7 +341,8 @@ class ScenarioEvaluator:
         sc = self.rule(float(z[0]))
         K = sc.weights.size
         P = np.empty((N_PARAMETERS, K))
-        P[4:] = np.asarray(self.system.gains)[:, None]  # the case's (unused if ideal)
+        # the case's gains (unused if ideal) and model parameters
+        P[:] = self.system.default_vector()[:, None]
         P[list(idx_p)] = z[:, None]
         P[3] = sc.deviations
         # the lateral quantities not computed (NaN) are left out of the evaluation

@@ -214,8 +214,7 @@ def _reduction(rs: ReducedSystem, ns: int, nt: int, temperatures: tuple) -> ca.F
     wts[0] = wts[-1] = 0.5
     wts /= wts.sum()
     wts = ca.DM(wts).T
-    a1, a2, a3, a4, a5, e = rs.bit_rock
-    f_bit, t_bit = bit_rock(rop, w, a1, a2, a3, a4, a5, e)
+    f_bit, t_bit = bit_rock(rop, w, *rs.bit_rock_constants(p))
     wob, tob = -f_bit, -t_bit
     omega = p[2]
     power = lam * top

@@ -83,18 +83,19 @@ def tangent_step(rs: ReducedSystem, sym: SymbolicSystem, directions: int) -> ca.
     vt = v + h * (1 - GAMMA) * a
     qtd = qd + h * vd + h * h * (0.5 - BETA) * ad
     vtd = vd + h * (1 - GAMMA) * ad
-    if any(rs.unbalance):
-        om = ca.MX.sym("omega")
-        unb_expr = unbalance_force(rs, t1, om)
-        unb = ca.Function("unbalance", [t1, om], [unb_expr, ca.jacobian(unb_expr, om)])
-        u, du = unb(t1, p[2])
+    if rs.has_unbalance:
+        # the unbalance depends on p through Omega and the eccentricity
+        pu = ca.MX.sym("p_u", N_PARAMETERS)
+        unb_expr = unbalance_force(rs, t1, pu)
+        unb = ca.Function("unbalance", [t1, pu], [unb_expr, ca.jacobian(unb_expr, pu)])
+        u, du = unb(t1, p)
     else:
-        u, du = ca.MX.zeros(n), ca.MX.zeros(n)
+        u, du = ca.MX.zeros(n), ca.MX.zeros(n, N_PARAMETERS)
     g = cs["f_const"] + u - ca.mtimes(cs["C"], vt) - ca.mtimes(cs["K"], qt)
     Cd, Kd = _column_blocks(csd["C"], n, D), _column_blocks(csd["K"], n, D)
     gd = (
         csd["f_const"]
-        + ca.mtimes(du, pd[2, :])
+        + ca.mtimes(du, pd)
         - ca.horzcat(*(ca.mtimes(Cd[d], vt) for d in range(D)))
         - ca.mtimes(cs["C"], vtd)
         - ca.horzcat(*(ca.mtimes(Kd[d], qt) for d in range(D)))

@@ -306,6 +306,9 @@ class ReducedModel:
         Whether the FE model had Timoshenko (True) or Euler-Bernoulli shape functions.
     lateral_selection : str
         How the lateral modes were picked (``Basis.lateral_selection``).
+    stiffness_stab : numpy.ndarray or None
+        phi^T K_stab phi, the stabilizers' springs on the basis (a part of ``stiffness_0``):
+        a factor s on their stiffness adds (s - 1) stiffness_stab (the fixed basis).
     """
 
     frequencies_hz: np.ndarray
@@ -328,6 +331,7 @@ class ReducedModel:
     node_x: np.ndarray = field(repr=False)
     shear: bool = True
     lateral_selection: str = "lowest"
+    stiffness_stab: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n_modes(self) -> int:
@@ -477,6 +481,7 @@ def reduce(
         node_x=mesh.x.copy(),
         shear=bool(fe.shear),
         lateral_selection=basis.lateral_selection,
+        stiffness_stab=proj(fe.K_stab) if fe.K_stab.nnz else None,
     )
 
 

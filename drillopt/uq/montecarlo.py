@@ -112,7 +112,12 @@ def run_montecarlo(
     deviations = np.asarray(group["hook_load_deviation"][:])
     f_c, u_in, omega = study.setpoint
     # the runner depends on the model and options, not on the samples, seed or sigma
-    runner_spec = {k: v for k, v in study.spec().items() if k not in ("samples", "seed", "sigma_n")}
+    runner_spec = {
+        k: v
+        for k, v in study.spec().items()
+        if k not in ("samples", "seed", "sigma_n", "inputs", "design")
+    }
+    runner_spec["inputs"] = [u.parameter for u in study.inputs]
     runner_spec["compiler"] = compiler
     runner_key = hashlib.sha256(
         json.dumps(runner_spec, sort_keys=True, allow_nan=True).encode()
@@ -126,6 +131,7 @@ def run_montecarlo(
         study.window,
         (f_c, u_in, omega),
         compiler,
+        study.inputs,
     )
     n_done = int(np.count_nonzero(status >= 0))
     state = {"done": n_done}
@@ -136,7 +142,13 @@ def run_montecarlo(
         if progress is not None:
             progress(state["done"], study.samples, time.perf_counter() - t0)
 
-    jobs = [(b, deviations[study.batch_indices(b)]) for b in todo]
+    if study.inputs:
+        data = np.column_stack(
+            [deviations, *(np.asarray(group[f"input_{u.parameter}"][:]) for u in study.inputs)]
+        )
+    else:
+        data = deviations
+    jobs = [(b, data[study.batch_indices(b)]) for b in todo]
     try:
         with stop_on_signals():
             if not jobs:

@@ -34,6 +34,7 @@ from drillopt.dynamics.simulation import DEFAULT_CHUNK, Simulator, simulator
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.case import Case
 from drillopt.reduced.model import Model
+from drillopt.uq.inputs import UncertainInput, apply_inputs
 
 #: time series kept per scenario (name -> unit); the per-node ones are reduced to their maximum
 #: over the nodes at each instant
@@ -196,6 +197,8 @@ class ScenarioRunner:
         bit_force: float | None = None,
         rotary_speed: float | None = None,
         inlet_velocity: float | None = None,
+        inputs: Sequence[UncertainInput] = (),
+        values: np.ndarray | None = None,
     ) -> ScenarioBatch:
         """Run the scenarios of ``deviations`` (any number; cut into batches) at one setpoint.
 
@@ -205,6 +208,11 @@ class ScenarioRunner:
             Hook-load deviations dW = W_0 - w_0 (N), one per scenario.
         bit_force, rotary_speed, inlet_velocity : float, optional
             The shared setpoint (N, rad/s, m/s); defaults from the case.
+        inputs : sequence of UncertainInput
+            Other uncertain inputs (:mod:`drillopt.uq.inputs`), their values in ``values``.
+        values : numpy.ndarray, optional
+            (scenarios, len(inputs)) values of the inputs in SI. An input that enters the
+            matrices must have one value per batch of the runner (build it with ``batch=1``).
 
         Returns
         -------
@@ -213,8 +221,23 @@ class ScenarioRunner:
         dev = np.asarray(deviations, float).ravel()
         if dev.size == 0:
             raise ValueError("deviations: got an empty array, expected at least one scenario")
+        m = len(inputs)
+        vals = np.zeros((dev.size, 0)) if values is None else np.asarray(values, float)
+        if vals.ndim != 2 or vals.shape != (dev.size, m):
+            raise ValueError(
+                f"values: got shape {vals.shape}, expected ({dev.size}, {m}): one row per "
+                "scenario, one column per input"
+            )
         parts = [
-            self._run_batch(dev[i : i + self.batch], bit_force, rotary_speed, inlet_velocity, i)
+            self._run_batch(
+                dev[i : i + self.batch],
+                bit_force,
+                rotary_speed,
+                inlet_velocity,
+                i,
+                tuple(inputs),
+                vals[i : i + self.batch],
+            )
             for i in range(0, dev.size, self.batch)
         ]
         if len(parts) == 1:
@@ -233,7 +256,7 @@ class ScenarioRunner:
         )
 
     def _run_batch(
-        self, dev, bit_force, rotary_speed, inlet_velocity, offset: int = 0
+        self, dev, bit_force, rotary_speed, inlet_velocity, offset=0, inputs=(), values=None
     ) -> ScenarioBatch:
         """One batch; ``offset`` is the index of its first scenario in the caller's list."""
         t_wall = time.perf_counter()
@@ -241,6 +264,8 @@ class ScenarioRunner:
         h = rs.options.dt
         # every scenario's setpoint is checked (hook load >= 0) before any work
         P = np.stack([sim.parameters(bit_force, rotary_speed, inlet_velocity, d) for d in dev])
+        if inputs:
+            P = apply_inputs(self.case, P, inputs, values)
         run = self.engine.run(
             P,
             window=self.window,

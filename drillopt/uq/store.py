@@ -2,7 +2,8 @@
 
 Store layout (Zarr v3 group, readable with ``xarray.open_zarr``): attrs ``drillopt_study`` (the
 study's plain-data spec) and ``study_key`` (its hash); arrays ``time`` (T), ``hook_load``,
-``hook_load_deviation``, ``status``, ``failure_time`` (N), one (N, T) array per series of
+``hook_load_deviation``, ``status``, ``failure_time`` (N), ``input_<parameter>`` (N) for each
+other uncertain input, one (N, T) array per series of
 :data:`drillopt.uq.scenarios.SERIES` plus ``iterations``, one (N,) array per metric of
 :data:`drillopt.uq.scenarios.METRICS` (prefixed ``metric_``), and ``batch_wall_time`` (batches).
 
@@ -20,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from drillopt.uq.inputs import INPUT_UNITS
 from drillopt.uq.scenarios import METRICS, SERIES, STATUS, ScenarioBatch
 from drillopt.uq.study import STORE_VERSION, MonteCarloStudy
 
@@ -186,8 +188,14 @@ def create_arrays(group, study: MonteCarloStudy) -> None:
     arr("realisation", (N,), (B,), "i8", -1, ("realisation",))[:] = np.arange(N)
     hook = study.hook_loads()
     arr("hook_load", (N,), (B,), "f8", np.nan, ("realisation",), "N")[:] = hook
-    dev = hook - study.hook_load_model().w0
+    dev = hook - study.mean_hook_load
     arr("hook_load_deviation", (N,), (B,), "f8", np.nan, ("realisation",), "N")[:] = dev
+    values = study.input_values()
+    for j, u in enumerate(study.inputs):
+        unit = INPUT_UNITS[u.parameter].replace("*", " ").replace("dimensionless", "1")
+        arr(f"input_{u.parameter}", (N,), (B,), "f8", np.nan, ("realisation",), unit)[:] = values[
+            :, j
+        ]
     arr("status", (N,), (B,), "i1", STATUS["not run"], ("realisation",))
     arr("failure_time", (N,), (B,), "f8", np.nan, ("realisation",), "s")
     for name, unit in SERIES.items():

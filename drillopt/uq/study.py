@@ -22,6 +22,7 @@ import numpy as np
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.case import Case
 from drillopt.io.casefile import case_to_dict, load_case
+from drillopt.uq.inputs import UncertainInput, check_inputs, needs_single_batches
 from drillopt.uq.laws import HookLoadBeta
 
 #: format version of the store (2: the metrics max_top_drive_power_w and mean_mse_pa)
@@ -86,6 +87,16 @@ class MonteCarloStudy:
     window : (float, float), optional
         Window of the per-realisation metrics and of the dispersion statistics (default: the
         whole run).
+    inputs : tuple of UncertainInput
+        Other uncertain inputs (:mod:`drillopt.uq.inputs`); realisation k draws input j from
+        ``SeedSequence(seed, spawn_key=(k, inputs[j].spawn_key()))``. With an eccentricity among
+        them the options get ``eccentricity_input=True``.
+    design : tuple of tuples, optional
+        Explicit realisations instead of random draws (a sensitivity design): row k is
+        (W_0, value of each input) in SI; ``samples`` must be its number of rows. The seed is
+        then only a label.
+
+    A sigma of 0 keeps the hook load at its mean w_0 (the other inputs random).
     """
 
     case: Case
@@ -99,6 +110,8 @@ class MonteCarloStudy:
     batch: int = 16
     save_every: int = 1
     window: tuple[float, float] | None = None
+    inputs: tuple[UncertainInput, ...] = ()
+    design: tuple[tuple[float, ...], ...] | None = None
 
     def __post_init__(self) -> None:
         for name in ("samples", "batch", "save_every"):
@@ -122,7 +135,36 @@ class MonteCarloStudy:
                     f"window: got ({t_a!r}, {t_b!r}), expected 0 <= t_a < t_b <= t_end = "
                     f"{t_end:g} s"
                 )
-        self.hook_load_model()  # validates sigma against the Beta law's limits
+        if not (isinstance(self.sigma, (int, float, np.floating)) and self.sigma >= 0):
+            raise ValueError(f"sigma: got {self.sigma!r}, expected a standard deviation >= 0 N")
+        if self.sigma > 0:
+            self.hook_load_model()  # validates sigma against the Beta law's limits
+        object.__setattr__(self, "inputs", tuple(self.inputs))
+        for i, u in enumerate(self.inputs):
+            if not isinstance(u, UncertainInput):
+                raise ValueError(f"inputs[{i}]: got {u!r}, expected an UncertainInput")
+        check_inputs(self.inputs, self.case)
+        names = [u.parameter for u in self.inputs]
+        if len(set(names)) != len(names):
+            raise ValueError(f"inputs: got {names}, expected each parameter once")
+        if "eccentricity" in names and not self.options.eccentricity_input:
+            object.__setattr__(
+                self, "options", dataclasses.replace(self.options, eccentricity_input=True)
+            )
+        if self.design is not None:
+            rows = tuple(tuple(float(x) for x in r) for r in self.design)
+            width = 1 + len(self.inputs)
+            bad = [k for k, r in enumerate(rows) if len(r) != width or not all(map(np.isfinite, r))]
+            if bad:
+                raise ValueError(
+                    f"design[{bad[0]}]: got {rows[bad[0]]!r}, expected {width} finite values "
+                    "(W_0 in N, then each input)"
+                )
+            if len(rows) != self.samples:
+                raise ValueError(
+                    f"samples: got {self.samples}, expected the design's {len(rows)} rows"
+                )
+            object.__setattr__(self, "design", rows)
 
     @property
     def setpoint(self) -> tuple[float, float, float]:
@@ -137,6 +179,24 @@ class MonteCarloStudy:
     def hook_load_model(self) -> HookLoadBeta:
         """The Beta law of W_0 on ]w_1, w_2[ with mean w_0 = w_2 - f_c and this sigma."""
         return HookLoadBeta.from_case(self.case, sigma=self.sigma, bit_force=self.setpoint[0])
+
+    @property
+    def mean_hook_load(self) -> float:
+        """w_0 = w_2 - f_c (N), the mean of W_0 (docs/model.md section 8)."""
+        return float(self.case.hook_load.maximum - self.setpoint[0])
+
+    @property
+    def single_batches(self) -> bool:
+        """Whether an input enters the matrices: the kernel then runs batches of one."""
+        return needs_single_batches(self.inputs)
+
+    def input_values(self, indices: np.ndarray | None = None) -> np.ndarray:
+        """(len(indices), len(inputs)) values of the inputs of realisations ``indices``."""
+        idx = np.arange(self.samples) if indices is None else np.asarray(indices)
+        if self.design is not None:
+            return np.asarray(self.design, float)[idx][:, 1:].reshape(idx.size, len(self.inputs))
+        cols = [u.sample(self.seed, idx) for u in self.inputs]
+        return np.column_stack(cols) if cols else np.zeros((idx.size, 0))
 
     @property
     def nonlinear_forces(self) -> bool:
@@ -162,6 +222,10 @@ class MonteCarloStudy:
     def hook_loads(self, indices: np.ndarray | None = None) -> np.ndarray:
         """W_0,k of realisations ``indices`` (default all), from the study seed."""
         idx = np.arange(self.samples) if indices is None else np.asarray(indices)
+        if self.design is not None:
+            return np.asarray(self.design, float)[idx, 0]
+        if self.sigma == 0:
+            return np.full(idx.size, self.mean_hook_load)
         return self.hook_load_model().sample_realisations(self.seed, idx)
 
     def spec(self) -> dict[str, Any]:
@@ -180,6 +244,8 @@ class MonteCarloStudy:
             "batch": int(self.batch),
             "save_every": int(self.save_every),
             "window": None if self.window is None else [float(w) for w in self.window],
+            "inputs": [u.to_dict() for u in self.inputs],
+            "design": None if self.design is None else [list(r) for r in self.design],
         }
 
     @classmethod
@@ -196,6 +262,8 @@ class MonteCarloStudy:
             batch=spec["batch"],
             save_every=spec["save_every"],
             window=None if spec["window"] is None else tuple(spec["window"]),
+            inputs=tuple(UncertainInput.from_dict(u) for u in spec.get("inputs", [])),
+            design=None if spec.get("design") is None else tuple(map(tuple, spec["design"])),
         )
 
     def key(self) -> str:

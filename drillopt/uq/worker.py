@@ -14,6 +14,7 @@ import numpy as np
 
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.case import Case
+from drillopt.uq.inputs import UncertainInput, needs_single_batches
 from drillopt.uq.scenarios import ScenarioBatch, ScenarioRunner
 
 
@@ -29,6 +30,7 @@ class Runtime:
     window: tuple[float, float] | None
     setpoint: tuple[float, float, float]
     compiler: str | None
+    inputs: tuple[UncertainInput, ...] = ()
 
 
 RUNNERS: dict[str, ScenarioRunner] = {}
@@ -41,7 +43,8 @@ def runner(rt: Runtime) -> ScenarioRunner:
         RUNNERS[rt.key] = ScenarioRunner(
             rt.case,
             rt.options,
-            batch=rt.batch,
+            # an input that enters the matrices: one realisation per kernel call
+            batch=1 if needs_single_batches(rt.inputs) else rt.batch,
             compiler=rt.compiler,
             save_every=rt.save_every,
             window=rt.window,
@@ -54,10 +57,21 @@ def init_worker(rt: Runtime) -> None:
     runner(rt)
 
 
-def run_batch(rt: Runtime, b: int, deviations: np.ndarray) -> tuple[int, ScenarioBatch]:
-    """Batch ``b`` of a study: the scenarios of ``deviations`` at the study's setpoint."""
+def run_batch(rt: Runtime, b: int, data: np.ndarray) -> tuple[int, ScenarioBatch]:
+    """Batch ``b`` of a study at the study's setpoint: ``data`` holds the hook-load deviations
+    (b,), or (b, 1 + len(rt.inputs)) rows of the deviation and the inputs' values."""
     f_c, u_in, omega = rt.setpoint
-    out = runner(rt).run(deviations, bit_force=f_c, rotary_speed=omega, inlet_velocity=u_in)
+    data = np.asarray(data, float)
+    dev = data if data.ndim == 1 else data[:, 0]
+    values = None if data.ndim == 1 else data[:, 1:]
+    out = runner(rt).run(
+        dev,
+        bit_force=f_c,
+        rotary_speed=omega,
+        inlet_velocity=u_in,
+        inputs=rt.inputs if values is not None else (),
+        values=values,
+    )
     return b, out
 
 
