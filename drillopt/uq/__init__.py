@@ -38,6 +38,11 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
         "montecarlo": [
             "run_montecarlo",
         ],
+        "pce": [
+            "PCEResult",
+            "pce_from_design",
+            "pce_indices",
+        ],
         "plots": [
             "DISPLAY_UNITS",
             "plot_convergence",
@@ -63,6 +68,17 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "STATUS",
             "ScenarioBatch",
             "ScenarioRunner",
+        ],
+        "sobol": [
+            "SobolDesign",
+            "SobolResult",
+            "map_unit",
+            "sobol_design",
+            "sobol_indices",
+        ],
+        "sobolplots": [
+            "plot_sobol_convergence",
+            "plot_sobol_indices",
         ],
         "study": [
             "MonteCarloStudy",
