@@ -15,7 +15,16 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from drillopt.cli import campbell, compare, map, modes, montecarlo, optimize, simulate
+from drillopt.cli import (
+    campbell,
+    compare,
+    map,
+    modes,
+    montecarlo,
+    optimize,
+    sensitivity,
+    simulate,
+)
 from drillopt.cli.common import check_outputs
 from drillopt.io.atomic import ResultNotWritten
 
@@ -27,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="drillopt", description=__doc__.splitlines()[0])
     p.add_argument("--version", action="version", version=f"drillopt {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
-    for verb in (modes, simulate, montecarlo, map, optimize, compare, campbell):
+    for verb in (modes, simulate, montecarlo, map, optimize, compare, campbell, sensitivity):
         verb.add_parser(sub)
     return p
 

@@ -154,7 +154,11 @@ def uncertain_input(entry: Mapping[str, Any], path: str = "uncertain[0]") -> Unc
             if not isinstance(raw, Sequence) or isinstance(raw, str) or len(raw) != 2:
                 raise ValueError(f"{path}.support: got {raw!r}, expected [lower, upper]")
             lo = _quantity(raw[0], unit, f"{path}.support[0]")
-            hi = math.inf if raw[1] in ("inf", math.inf) else _quantity(raw[1], unit, path)
+            hi = (
+                math.inf
+                if raw[1] in ("inf", math.inf)
+                else _quantity(raw[1], unit, f"{path}.support[1]")
+            )
             support = (lo, hi)
         mean = _quantity(entry["mean"], unit, f"{path}.mean") if "mean" in entry else None
         std = _quantity(entry["std"], unit, f"{path}.std") if "std" in entry else None

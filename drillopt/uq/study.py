@@ -70,7 +70,7 @@ class MonteCarloStudy:
     case : Case
         The drill-string case.
     sigma : float
-        Standard deviation of the hook load (N).
+        Standard deviation of the hook load (N); 0 keeps the hook load at its mean w_0.
     samples : int
         Number of realisations N.
     seed : int
@@ -95,8 +95,6 @@ class MonteCarloStudy:
         Explicit realisations instead of random draws (a sensitivity design): row k is
         (W_0, value of each input) in SI; ``samples`` must be its number of rows. The seed is
         then only a label.
-
-    A sigma of 0 keeps the hook load at its mean w_0 (the other inputs random).
     """
 
     case: Case
