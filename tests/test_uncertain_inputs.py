@@ -217,3 +217,30 @@ def test_simulate_with_unbalance_input_equals_the_case_eccentricity(case):
     np.testing.assert_array_equal(da, db)
     np.testing.assert_array_equal(a.dataset["rop"].values, b.dataset["rop"].values)
     assert np.nanmax(da) > 0
+
+
+def test_cli_montecarlo_inputs(tmp_path, capsys):
+    """``drillopt montecarlo --inputs FILE`` draws the file's [[uncertain]] inputs: their laws
+    and sample statistics in the JSON; a bad entry names the file and the entry."""
+    import json
+
+    from drillopt.cli.app import main
+
+    f = tmp_path / "inputs.toml"
+    f.write_text(
+        '[[uncertain]]\nparameter = "formation_strength"\nsupport = [0.9, 1.1]\n'
+        '[[uncertain]]\nparameter = "eccentricity"\nsupport = ["0 mm", "4 mm"]\n'
+    )
+    args = ["montecarlo", "--samples", "3", "--sigma", "5 kN", "--t-end", "0.4"]
+    args += ["--executor", "serial", "--json", "--quiet", "--inputs", str(f)]
+    assert main(args) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert set(d["inputs"]) == {"formation_strength", "eccentricity"}
+    assert d["inputs"]["eccentricity"]["law"]["upper"] == pytest.approx(4e-3)
+    assert 0.9 <= d["inputs"]["formation_strength"]["sample_mean"] <= 1.1
+    f.write_text('[[uncertain]]\nparameter = "eccentricity"\nsupport = ["0 mm", "4 kN"]\n')
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "--inputs" in err and "uncertain[0].support[1]" in err
+    assert main([*args[:-1], str(tmp_path / "missing.toml")]) == 2
+    assert "expected a TOML file with [[uncertain]] tables" in capsys.readouterr().err

@@ -170,6 +170,8 @@ def _montecarlo(args: argparse.Namespace) -> int:
     from drillopt.uq.executors import WorkerLost, interrupt_status
     from drillopt.uq.montecarlo import MonteCarloStudy, StudyInterrupted, run_montecarlo
 
+    declared = read_inputs(args.inputs) if args.inputs else ()
+
     try:
         study = MonteCarloStudy(
             sp.case,
@@ -183,6 +185,7 @@ def _montecarlo(args: argparse.Namespace) -> int:
             batch=args.batch,
             save_every=args.save_every,
             window=window,
+            inputs=declared,
         )
     except ValueError as err:
         # name the command-line option of the field the study refused
@@ -209,6 +212,13 @@ def _montecarlo(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
+        for u in declared:
+            lo, hi = u.law.support
+            print(
+                f"drillopt montecarlo: uncertain {u.parameter}: {type(u.law).__name__} on "
+                f"[{lo:.6g}, {hi:.6g}], mean {u.law.mean:.6g}, std {u.law.std:.6g} (SI)",
+                file=sys.stderr,
+            )
     start_done = 0
     if args.resume and args.store:
         from pathlib import Path
@@ -261,6 +271,23 @@ def _montecarlo(args: argparse.Namespace) -> int:
     return 0
 
 
+def read_inputs(path: str) -> tuple:
+    """The ``[[uncertain]]`` entries of a TOML file (a sensitivity study file, or a file of
+    those entries alone), read into uncertain inputs (:mod:`drillopt.uq.inputs`)."""
+    from drillopt.io.units import UnitError
+    from drillopt.uq.gsa import read_toml
+    from drillopt.uq.inputs import uncertain_inputs
+
+    data = read_toml(path, "--inputs", "a TOML file with [[uncertain]] tables")
+    entries = data.get("uncertain")
+    if not isinstance(entries, list) or not entries:
+        raise UnitError(f"--inputs: {path}: expected [[uncertain]] tables, found none")
+    try:
+        return uncertain_inputs(entries)
+    except ValueError as err:
+        raise UnitError(f"--inputs: {path}: {err}") from None
+
+
 def add_parser(sub: Any) -> None:
     """Register ``montecarlo`` on the sub-parsers (what ``add_subparsers`` returned)."""
     s = sub.add_parser(
@@ -292,6 +319,12 @@ def add_parser(sub: Any) -> None:
         default="processes",
         help="serial, local processes (default) or Dask (a LocalCluster of --workers unless "
         "--scheduler is given)",
+    )
+    s.add_argument(
+        "--inputs",
+        metavar="FILE",
+        help="other uncertain inputs: the [[uncertain]] tables of a TOML file (a sensitivity "
+        "study file, say; docs/uncertainty.md); realisation k draws each from its own stream",
     )
     s.add_argument("--store", metavar="PATH", help="Zarr directory the results stream to")
     s.add_argument("--resume", action="store_true", help="continue the study in --store")

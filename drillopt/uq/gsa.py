@@ -350,13 +350,20 @@ def load_sensitivity_study(path: str | os.PathLike[str]) -> SensitivityStudy:
         table), the value and what was expected.
     """
     p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"study: got {str(path)!r}, expected a sensitivity study file (TOML)")
-    try:
-        raw = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"study: {p}: not valid TOML ({err})") from None
+    raw = read_toml(p, "study", "a sensitivity study file (TOML)")
     return sensitivity_study_from_dict(raw, base=p.parent)
+
+
+def read_toml(path: str | os.PathLike[str], name: str, expected: str) -> dict[str, Any]:
+    """The mapping of a TOML file; a ValueError names ``name`` (the argument or option) when
+    the file is missing or not TOML."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{name}: got {str(path)!r}, expected {expected}")
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ValueError(f"{name}: {p}: not valid TOML ({err})") from None
 
 
 def sensitivity_study_from_dict(
@@ -448,6 +455,7 @@ __all__ = [
     "design_rows",
     "load_sensitivity_study",
     "output_values",
+    "read_toml",
     "run_sensitivity",
     "sensitivity_study_from_dict",
 ]

@@ -163,6 +163,16 @@ class MonteCarloResult:
         out["hook_load_law"]["sample_std_n"] = (
             float(hook.std(ddof=1)) if hook.size > 1 else float("nan")
         )
+        # the other uncertain inputs (drillopt.uq.inputs): each law and its draws' statistics
+        # (SI: the unit of each parameter, drillopt.uq.inputs.INPUT_UNITS)
+        out["inputs"] = {}
+        for u in study.inputs:
+            x = np.asarray(self.group[f"input_{u.parameter}"][:])[self.done]
+            out["inputs"][u.parameter] = {
+                "law": u.law.to_dict(),
+                "sample_mean": float(x.mean()) if x.size else float("nan"),
+                "sample_std": float(x.std(ddof=1)) if x.size > 1 else float("nan"),
+            }
         if ok.sum() >= 2:
             for name in names:
                 st = self.statistics(name, levels=levels)
