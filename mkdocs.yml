@@ -12,6 +12,7 @@ nav:
   - The lateral side: lateral.md
   - Flow physics checked: flow_physics.md
   - Uncertain inputs: uncertainty.md
+  - "The seed's dispersions, attributed": dispersions.md
   - Tutorials:
       - One run: tutorials/run.md
       - A Monte Carlo study: tutorials/montecarlo.md
