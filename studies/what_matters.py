@@ -15,6 +15,11 @@ torque and the largest contact force at two setpoints:
 2. the shipped robust optimum of ``studies/robust_vs_nominal.toml`` (94.24 kN, 200 rpm,
    1.141 m/s; docs/optimization.md).
 
+For the smooth outputs (mean ROP, max WOB / f_c,cr, top-drive torque) a polynomial-chaos
+surrogate of order 2 and 3 fitted on the same runs (:func:`drillopt.uq.pce.pce_from_design`,
+the uniform germ)
+gives the indices again, with its leave-one-out error, beside the sampled ones.
+
 It writes ``DIR/<point>.zarr`` (the runs; ``--resume`` continues them), ``DIR/<point>/`` (bar
 charts and convergence of the indices), ``DIR/summary.json`` and ``DIR/report.md``, and prints the
 ranking table of each output (inputs by total index).
@@ -59,6 +64,55 @@ def ranking_lines(name: str, d: dict) -> list[str]:
         f"{d['samples']} runs ({d['failed_runs']} failed) in {d['wall_time_s']:.1f} s wall time."
     )
     lines.append("")
+    return lines
+
+
+#: outputs whose response is smooth in the inputs (the PCE comparison)
+SMOOTH = ("mean_rop_m_per_h", "max_wob_over_critical", "max_top_drive_torque_n_m")
+
+
+def pce_comparison(study, store: Path, orders=(2, 3)) -> dict:
+    """The PCE indices of the smooth outputs from the study's stored runs, per order."""
+    from drillopt.uq.gsa import design_rows, output_values
+    from drillopt.uq.montecarlo import run_montecarlo
+    from drillopt.uq.pce import pce_from_design
+    from drillopt.uq.sobol import sobol_design
+
+    laws = study.laws()
+    design = sobol_design(laws, study.samples, study.seed)
+    mc = study.montecarlo_study(design=design_rows(study, design.points, list(laws)))
+    res = run_montecarlo(mc, store, resume=True, executor="serial")  # all stored: a read
+    vals = output_values(study, res)
+    out = {}
+    for order in orders:
+        smooth = {k: vals[k] for k in SMOOTH if k in vals}
+        # the uniform germ (U_j = F_j(X_j), shifted Legendre): chaospy's Beta of the hook
+        # load's law (alpha = 1939, beta = 340 at the seed point) gives NaN polynomials
+        r = pce_from_design(design, smooth, order, germ="uniform")
+        out[order] = {"outputs": r.outputs, "loo_error": r.loo_error, "terms": r.terms}
+    return out
+
+
+def pce_lines(sob: dict, pce: dict) -> list[str]:
+    lines = ["PCE (order: leave-one-out error) against the sampled total indices:", ""]
+    for out in SMOOTH:
+        if out not in sob["outputs"]:
+            continue
+        orders = sorted(pce)
+        head = " | ".join(f"PCE {o} total" for o in orders)
+        lines += [
+            f"**{out}** (LOO error: "
+            + ", ".join(f"order {o}: {pce[o]['loo_error'][out]:.2e}" for o in orders)
+            + ")",
+            "",
+            f"| input | sampled total | {head} |",
+            "|---|---|" + "---|" * len(orders),
+        ]
+        table = sob["outputs"][out]
+        for inp, v in sorted(table.items(), key=lambda kv: -kv[1]["total"])[:5]:
+            cells = " | ".join(f"{pce[o]['outputs'][out][inp]['total']:.3f}" for o in orders)
+            lines.append(f"| {inp} | {v['total']:.3f} +- {v['total_ci']:.3f} | {cells} |")
+        lines.append("")
     return lines
 
 
@@ -107,9 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         study = points[name]
         t0 = time.perf_counter()
         print(f"{name}: {study.samples * (len(study.laws()) + 2)} runs...", file=sys.stderr)
-        res = run_sensitivity(
-            study, out / f"{name}.zarr", workers=args.workers, resume=args.resume
-        )
+        res = run_sensitivity(study, out / f"{name}.zarr", workers=args.workers, resume=args.resume)
         d = res.to_dict()
         d["wall_time_s"] = time.perf_counter() - t0
         figs = out / name
@@ -119,8 +171,10 @@ def main(argv: list[str] | None = None) -> int:
                 plot_indices(res.indices, o, figs / f"indices_{o}.png")
                 plot_convergence(res.indices, o, figs / f"convergence_{o}.png")
         d.pop("study")
+        pce = pce_comparison(study, out / f"{name}.zarr")
+        d["pce"] = {str(k): v for k, v in pce.items()}
         summary[name] = d
-        lines = ranking_lines(f"{name} point", d)
+        lines = ranking_lines(f"{name} point", d) + pce_lines(d, pce)
         report += lines
         print("\n".join(lines))
     (out / "summary.json").write_text(json.dumps(summary, indent=1, allow_nan=True))

@@ -62,6 +62,7 @@ from drillopt.optim.quantities import (
 from drillopt.optim.rules import ScenarioSet, nominal_scenarios, scenario_rule
 from drillopt.reduced.critical import CRITICAL_FLOW_MARGIN, CriticalBitForce
 from drillopt.reduced.model import Model, build_model
+from drillopt.uq.inputs import apply_inputs
 
 if TYPE_CHECKING:
     from drillopt.optim.study import Study
@@ -345,6 +346,8 @@ class ScenarioEvaluator:
         P[:] = self.system.default_vector()[:, None]
         P[list(idx_p)] = z[:, None]
         P[3] = sc.deviations
+        if self.study.inputs:  # the other uncertain inputs' values in each scenario
+            P = apply_inputs(self.study.case, P.T, self.study.inputs, sc.values).T
         # the lateral quantities not computed (NaN) are left out of the evaluation
         skip = set(LATERAL_QUANTITIES) - set(self.lateral.names if self.lateral else ())
         smooth = SMOOTH + tuple(n for n in LATERAL_SMOOTH if n not in skip)

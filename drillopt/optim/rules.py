@@ -19,12 +19,23 @@ Both rules return the derivatives d dW_k / d f_c and d w_k / d f_c (docs/optimiz
   I_alpha = int_0^x (ln t - psi(alpha) + psi(alpha + beta)) f(t) dt and
   I_beta = int_0^x (ln(1 - t) - psi(beta) + psi(alpha + beta)) f(t) dt (f the Beta density;
   the centred scores avoid a cancellation), by adaptive quadrature over the support of f.
+
+Other uncertain inputs of the study (``Study.inputs``, :mod:`drillopt.uq.inputs`) are scenario
+variables beside W_0 (:func:`with_inputs`). Their laws do not depend on the decisions, so their
+values are fixed per scenario and only W_0's part of the rule moves with f_c:
+
+- "sample": scenario k also takes x_kj = F_j^-1(u_kj), the uniforms u_kj common random numbers
+  from ``SeedSequence(seed, spawn_key=(input's key,))`` (:func:`input_uniforms`);
+- "gauss": the tensor rule of W_0's n nodes and each input's n-point Gauss rule (its law's
+  ``gauss(n)``), n^(1 + m) scenarios of weights w_i prod w_j, for m <= :data:`MAX_GAUSS_INPUTS`
+  smooth inputs; d w / d f_c and d dW / d f_c are W_0's, times the inputs' weights.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -51,6 +62,9 @@ class ScenarioSet:
         dW_k = W_k - w_0 (N) and the weights (sum 1).
     d_deviations, d_weights : numpy.ndarray
         Their derivatives w.r.t. f_c (per N).
+    values : numpy.ndarray
+        (K, m) values of the study's other uncertain inputs in each scenario (SI; m = 0
+        without them).
     """
 
     bit_force: float
@@ -59,6 +73,11 @@ class ScenarioSet:
     weights: np.ndarray
     d_deviations: np.ndarray
     d_weights: np.ndarray
+    values: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
+
+    def __post_init__(self) -> None:
+        if self.values.size == 0 and self.values.shape[0] != self.weights.size:
+            self.values = np.zeros((self.weights.size, 0))
 
     @property
     def hook_loads(self) -> np.ndarray:
@@ -251,16 +270,62 @@ def sample_scenarios(
     )
 
 
+#: the most other uncertain inputs of a Gauss tensor rule
+MAX_GAUSS_INPUTS = 3
+
+
+def input_uniforms(seed: int, n: int, key: int) -> np.ndarray:
+    """The n common uniforms of an input (``UncertainInput.spawn_key()``), apart from W_0's."""
+    rng = np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(key),)))
+    return rng.random(n)
+
+
+def with_inputs(base: ScenarioSet, inputs: Sequence, rule: str, n: int, seed: int) -> ScenarioSet:
+    """W_0's scenarios ``base`` with the other uncertain inputs added (module docstring)."""
+    if not inputs:
+        return base
+    if rule == "sample":
+        cols = [np.asarray(u.law.quantile(input_uniforms(seed, n, u.spawn_key())), float)
+                for u in inputs]
+        return dataclasses.replace(base, values=np.column_stack(cols))
+    if len(inputs) > MAX_GAUSS_INPUTS:
+        raise ValueError(
+            f"inputs: got {len(inputs)} for a Gauss tensor rule, expected at most "
+            f"{MAX_GAUSS_INPUTS} (use the 'sample' rule)"
+        )
+    rules = [u.law.gauss(n) for u in inputs]  # (nodes, weights) of each input
+    grids = np.meshgrid(np.arange(base.weights.size), *[np.arange(n)] * len(inputs),
+                        indexing="ij")
+    idx = [g.ravel() for g in grids]
+    w_in = np.prod([rules[j][1][idx[j + 1]] for j in range(len(inputs))], axis=0)
+    i0 = idx[0]
+    return ScenarioSet(
+        base.bit_force,
+        base.w0,
+        base.deviations[i0],
+        base.weights[i0] * w_in,
+        base.d_deviations[i0],
+        base.d_weights[i0] * w_in,
+        np.column_stack([rules[j][0][idx[j + 1]] for j in range(len(inputs))]),
+    )
+
+
 def scenario_rule(study) -> Callable[[float], ScenarioSet]:
-    """f_c -> ScenarioSet for a :class:`drillopt.optim.study.Study` (its rule, n, seed, sigma)."""
+    """f_c -> ScenarioSet for a :class:`drillopt.optim.study.Study` (its rule, n, seed, sigma,
+    and its other uncertain inputs: :func:`with_inputs`)."""
     case = study.case
     w1, w2 = case.hook_load.minimum, case.hook_load.maximum
     unc = study.uncertainty
     rule = study.scenarios
+    inputs = tuple(getattr(study, "inputs", ()))
     if rule.rule == "gauss":
-        return lambda fc: gauss_scenarios(w1, w2, fc, rule.n, unc.sigma, unc.delta)
+        return lambda fc: with_inputs(
+            gauss_scenarios(w1, w2, fc, rule.n, unc.sigma, unc.delta), inputs, "gauss", rule.n, 0
+        )
     u = common_uniforms(rule.seed, rule.n)
-    return lambda fc: sample_scenarios(w1, w2, fc, u, unc.sigma, unc.delta)
+    return lambda fc: with_inputs(
+        sample_scenarios(w1, w2, fc, u, unc.sigma, unc.delta), inputs, "sample", rule.n, rule.seed
+    )
 
 
 def nominal_scenarios(bit_force: float, w2: float) -> ScenarioSet:
@@ -276,10 +341,13 @@ def nominal_scenarios(bit_force: float, w2: float) -> ScenarioSet:
 
 
 __all__ = [
+    "MAX_GAUSS_INPUTS",
     "ScenarioSet",
     "common_uniforms",
+    "input_uniforms",
     "gauss_scenarios",
     "nominal_scenarios",
     "sample_scenarios",
     "scenario_rule",
+    "with_inputs",
 ]

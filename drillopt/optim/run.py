@@ -380,6 +380,7 @@ def out_of_sample(
         rotary_speed=omega,
         inlet_velocity=u,
         window=study.window,
+        inputs=study.inputs,  # fresh draws of the other uncertain inputs too
     )
     t0 = time.perf_counter()
     res = run_montecarlo(mc, None, executor=executor, workers=workers, compiler=compiler)

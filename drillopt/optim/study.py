@@ -27,6 +27,7 @@ from drillopt.io.case import Case
 from drillopt.io.casefile import case_to_dict
 from drillopt.io.schema import SchemaError
 from drillopt.optim.limits import LIMIT_KINDS, PROBABILISTIC_FORMS
+from drillopt.uq.inputs import UncertainInput
 from drillopt.uq.laws import HookLoadBeta
 
 if TYPE_CHECKING:
@@ -357,6 +358,9 @@ class Study:
     top_drive_kp, top_drive_ki : Decision or None
         The controlled top drive's gains as decisions (``[decision.top_drive_kp]``,
         ``[decision.top_drive_ki]``; None: fixed at the case's tuning).
+    inputs : tuple of UncertainInput
+        Other uncertain inputs (the file's ``[[uncertain]]`` tables, :mod:`drillopt.uq.inputs`):
+        scenario variables beside the hook load (:func:`drillopt.optim.rules.scenario_rule`).
     uncertainty : Uncertainty
         sigma or delta of the hook load.
     simulation : SimulationSettings
@@ -403,6 +407,7 @@ class Study:
     critical_bit_force: CriticalBitForce | None = field(default=None, compare=False, repr=False)
     top_drive_kp: Decision | None = None
     top_drive_ki: Decision | None = None
+    inputs: tuple[UncertainInput, ...] = ()
 
     @property
     def decisions(self) -> tuple[Decision, ...]:
@@ -494,6 +499,8 @@ class Study:
         }
         if s.top_drive is not None:
             settings["top_drive"] = s.top_drive
+        if any(u.parameter == "eccentricity" for u in self.inputs):
+            settings["eccentricity_input"] = True  # the unbalance term reads e from p
         settings.update(overrides)
         return DynamicsOptions(**settings)
 
@@ -547,4 +554,5 @@ class Study:
             "limits": {lim.name: plain(lim) for lim in self.limits},
             "solver": plain(self.solver),
             "verification": plain(self.verification),
+            "inputs": [u.to_dict() for u in self.inputs],
         }

@@ -34,6 +34,7 @@ from drillopt.io.schema import (
     si,
     suggestion,
 )
+from drillopt.optim.rules import MAX_GAUSS_INPUTS
 from drillopt.optim.study import (
     LIMITS,
     Decision,
@@ -59,6 +60,7 @@ from drillopt.optim.studydecisions import (
 )
 from drillopt.optim.studyschema import STUDY_SCHEMA, check_critical, check_sigma
 from drillopt.reduced.critical import CRITICAL_FLOW_MARGIN, CriticalBitForce
+from drillopt.uq.inputs import check_inputs, input_entry, uncertain_inputs
 
 __all__ = ["load_study", "study_to_dict", "save_study"]
 
@@ -196,6 +198,20 @@ def _build(
     if not isinstance(data, Mapping):
         raise StudyError([f"study: got {show(data)}, expected a table (a TOML document)"], source)
     ck = Checker()
+    # the other uncertain inputs: [[uncertain]] tables (drillopt.uq.inputs; their quantities'
+    # units depend on the parameter, so they are read there)
+    data = dict(data)
+    inputs: tuple = ()
+    entries = data.pop("uncertain", [])
+    if not isinstance(entries, list):
+        ck.add("uncertain", show(entries), "a list of [[uncertain]] tables")
+    else:
+        try:
+            inputs = uncertain_inputs(entries)
+        except ValueError as err:
+            field, _, rest = str(err).partition(": got ")
+            got, _, expected = rest.partition(", expected ")
+            ck.add(field, got or show(entries), expected or str(err))
     top = ck.table(data, "", STUDY_SCHEMA.keys)
     assert top is not None
     head = ck.fields(top, "", {k: STUDY_SCHEMA.fields[k] for k in ("name", "description")})
@@ -287,6 +303,20 @@ def _build(
             )
             ver["out_of_sample_seed"] = None
 
+    if case is not None and inputs:
+        try:
+            check_inputs(inputs, case)
+        except ValueError as err:
+            field, _, rest = str(err).partition(": got ")
+            got, _, expected = rest.partition(", expected ")
+            ck.add(f"uncertain ({field})", got, expected or str(err))
+    if scen is not None and scen["rule"] == "gauss" and len(inputs) > MAX_GAUSS_INPUTS:
+        ck.add(
+            "scenarios.rule",
+            "'gauss'",
+            f"'sample' with {len(inputs)} other uncertain inputs: the Gauss tensor rule "
+            f"(n^(1 + m) nodes) takes at most {MAX_GAUSS_INPUTS}",
+        )
     ck.raise_if_any(StudyError, source)
     assert case is not None and bf is not None and flow is not None and speed is not None
     assert unc is not None and limits is not None
@@ -312,6 +342,7 @@ def _build(
         critical_bit_force=crit,
         top_drive_kp=gains.get("top_drive_kp"),
         top_drive_ki=gains.get("top_drive_ki"),
+        inputs=inputs,
     )
 
 
@@ -407,7 +438,7 @@ def study_to_dict(study: Study) -> dict[str, Any]:
     simulation = _given(study.simulation, _T("simulation"))
     if study.simulation.start != "steady":
         del simulation["perturbation"]
-    return {
+    out = {
         "name": study.name,
         "description": study.description,
         "case": _case_entry(study.case),
@@ -423,6 +454,9 @@ def study_to_dict(study: Study) -> dict[str, Any]:
         "solver": _given(study.solver, _T("solver")),
         "verification": _given(study.verification, _T("verification")),
     }
+    if study.inputs:
+        out["uncertain"] = [input_entry(u) for u in study.inputs]
+    return out
 
 
 def save_study(study: Study, path: str | os.PathLike[str]) -> Path:

@@ -169,6 +169,21 @@ def uncertain_input(entry: Mapping[str, Any], path: str = "uncertain[0]") -> Unc
     return UncertainInput(parameter=str(name), law=law)
 
 
+def input_entry(u: UncertainInput) -> dict[str, Any]:
+    """The ``[[uncertain]]`` entry of an input, SI numbers (:func:`uncertain_input` reads it
+    back to the same law)."""
+    d = u.law.to_dict()
+    out: dict[str, Any] = {"parameter": u.parameter}
+    if d["kind"] == "gamma":
+        out["mean"], out["cv"] = d["mean"], d["cv"]
+        return out
+    out["support"] = [d["lower"], d["upper"]]
+    for key in ("mean", "std"):
+        if key in d:
+            out[key] = d[key]
+    return out
+
+
 def uncertain_inputs(entries: Sequence[Mapping[str, Any]], path: str = "uncertain"):
     """The inputs of a ``[[uncertain]]`` list (each parameter at most once)."""
     out: list[UncertainInput] = []
@@ -264,6 +279,7 @@ __all__ = [
     "UncertainInput",
     "apply_inputs",
     "check_inputs",
+    "input_entry",
     "needs_single_batches",
     "uncertain_input",
     "uncertain_inputs",
