@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     for label, r in rows.items():
         sp, o = r["setpoint"], r["out_of_sample"]
         lines.append(
-            f"| {label} | {sp['bit_force_n'] / 1e3:.2f} | {sp['rotary_speed_rpm']:.1f} | "
+            f"| {label} | {sp['wob_kn']:.2f} | {sp['rpm']:.1f} | "
             f"{sp['inlet_velocity_m_per_s']:.3f} | {r['in_sample_expected_rop_m_per_h']:.3f} | "
             f"{o['expected_rop_m_per_h']:.3f} +- "
             f"{o['rop_standard_error_m_per_s'] * 3600:.3f} | {o['p_stick_slip']:.3f} | "

@@ -200,6 +200,54 @@ class Engine:
         f_const = np.stack([np.array(o[i_fc].full(), float).ravel() for o in outs])  # dense
         return x0, f_const, shared
 
+    def _matrix_setup(self, P: np.ndarray, matrices):
+        """x0, f_const and the shared constants of the columns P with the matrices (M, C, K)."""
+        from drillopt.dynamics.reference import NumpyReference
+
+        rs = self.system
+        if not rs.options.random_matrices:
+            raise ValueError(
+                "matrices: got a run's own matrices, expected a system built with "
+                "options.random_matrices = True (dense constants)"
+            )
+        if rs.top_drive is not None or rs.nonlinear is not None or not rs.options.bit_rock:
+            raise ValueError(
+                "matrices: got a run's own matrices, expected an ideal top drive, the linear "
+                "forces and the bit-rock law (the NumPy setup of drillopt.dynamics.reference)"
+            )
+        n = rs.n
+        mats = [np.asarray(a, float) for a in matrices]
+        if len(mats) != 3 or any(a.shape != (n, n) for a in mats):
+            raise ValueError(
+                f"matrices: got shapes {[a.shape for a in mats]}, expected three {n} x {n} "
+                "matrices (M, C, K)"
+            )
+        refs = [NumpyReference(rs, p, matrices=mats) for p in P]
+        ref = refs[0]
+        values = {
+            "P": ref.P,
+            "pc": ref.pc[:, None],
+            "Pl": ref.Pl[None, :],
+            "sc": np.atleast_2d(ref.sc),
+            "C": ref.C,
+            "K": ref.K,
+            "PB": ref.PB,
+            "G": ref.G,
+        }
+        sp = {nm: self.setup.function.sparsity_out(nm) for nm in self.kernel.shared}
+        shared = {}
+        for nm in self.kernel.shared:
+            a = np.asarray(values[nm], float)
+            if sp[nm].nnz() != a.size or sp[nm].shape != a.shape:
+                raise ValueError(
+                    f"matrices: the constant {nm} has {sp[nm].nnz()} structural entries of "
+                    f"{a.size}, expected a dense one (options.random_matrices)"
+                )
+            shared[nm] = np.ascontiguousarray(a.ravel(order="F"))
+        x0 = np.stack([r.initial_state() for r in refs])
+        f_const = np.stack([r.f_const for r in refs])
+        return x0, f_const, shared
+
     def run(
         self,
         P: np.ndarray,
@@ -209,6 +257,7 @@ class Engine:
         save_every: int = 1,
         progress: Callable[[float, float], None] | None = None,
         divergence_limit: float = DIVERGENCE_LIMIT,
+        matrices: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> EngineRun:
         """Run the columns ``P`` (b parameter rows, b <= batch) for ``n_steps`` steps.
 
@@ -231,6 +280,12 @@ class Engine:
             Called after each chunk with (simulated time, end time).
         divergence_limit : float
             A column whose sum of |modal displacements and velocities| exceeds this diverged.
+        matrices : (M, C, K), optional
+            The batch's own reduced matrices (n x n each; random matrices): the step's constants
+            and the initial states are computed from them (NumPy,
+            :class:`~drillopt.dynamics.reference.NumpyReference`). Needs a system built with
+            ``options.random_matrices`` (dense constants), an ideal top drive and the linear
+            forces.
         """
         t_wall = time.perf_counter()
         rs, B, m_chunk = self.system, self.batch, self.chunk
@@ -244,7 +299,10 @@ class Engine:
         j_a, j_b = window_steps(t_a, t_b, h)
         ctl = np.array([j_a, j_b, 1.0 if stop_on_nonconvergence else 0.0, divergence_limit])
         Pp = np.ascontiguousarray(np.concatenate([P, np.repeat(P[-1:], B - b, axis=0)]))
-        x0, f_const, shared = self._setup(Pp)
+        if matrices is None:
+            x0, f_const, shared = self._setup(Pp)
+        else:
+            x0, f_const, shared = self._matrix_setup(Pp, matrices)
         n3 = x0.shape[1]
         acc = np.ascontiguousarray(initial_accumulators(B).T)  # (B, A): an A x B matrix
         alive = np.ones(B)

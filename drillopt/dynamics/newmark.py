@@ -140,6 +140,9 @@ def _matrices(rs: ReducedSystem, p):
         )
     else:
         C = ca.DM.zeros(rs.n, rs.n)
+    if rs.options.random_matrices:
+        # dense structure: a run's own (random) matrices fill every entry
+        M, C, K = ca.densify(M), ca.densify(C), ca.densify(K)
     return M, C, K
 
 

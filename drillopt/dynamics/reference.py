@@ -23,9 +23,11 @@ class NumpyReference:
         The system and its options.
     p : array_like
         Parameters (:data:`drillopt.dynamics.system.PARAMETERS`).
+    matrices : (M, C, K), optional
+        The run's own reduced matrices (random matrices) instead of the system's at p.
     """
 
-    def __init__(self, rs: ReducedSystem, p) -> None:
+    def __init__(self, rs: ReducedSystem, p, matrices=None) -> None:
         if rs.nonlinear is not None:
             raise ValueError(
                 "options.nonlinear: got True, expected False: the NumPy reference integrator "
@@ -52,6 +54,8 @@ class NumpyReference:
             )
         else:
             self.C = np.zeros((n, n))
+        if matrices is not None:
+            self.M, self.C, self.K = (np.asarray(a, float) for a in matrices)
         h = opts.dt
         self.b = rs.rows["top_torsion"]
         self.B = np.vstack([rs.rows["bit_axial"], rs.rows["bit_torsion"]])

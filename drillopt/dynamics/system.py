@@ -130,6 +130,10 @@ class DynamicsOptions:
         Build the unbalance term even when the eccentricity is 0, so that a run may set its
         eccentricity in p (entry "eccentricity", :data:`MODEL_PARAMETERS`): a random
         eccentricity. Without it the term exists only when the eccentricity is > 0.
+    random_matrices : bool
+        Dense reduced matrices, so that a run may take its own M, C, K (random matrices,
+        :mod:`drillopt.uq.inputs`: ``Engine.run(..., matrices=...)``); the step's constants are
+        then dense (slower) and a run without its own matrices takes the nominal ones.
     """
 
     dt: float = 2e-3
@@ -149,6 +153,7 @@ class DynamicsOptions:
     kinematics: str | None = None
     top_drive: str | None = None
     eccentricity_input: bool = False
+    random_matrices: bool = False
 
     def __post_init__(self) -> None:
         problems = []

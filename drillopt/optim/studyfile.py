@@ -303,6 +303,13 @@ def _build(
             )
             ver["out_of_sample_seed"] = None
 
+    if any(u.parameter == "model_matrices" for u in inputs):
+        ck.add(
+            "uncertain",
+            "'model_matrices'",
+            "scalar inputs: the optimiser's scenarios take no random matrices (their effect on "
+            "a setpoint: drillopt montecarlo --inputs, drillopt sensitivity)",
+        )
     if case is not None and inputs:
         try:
             check_inputs(inputs, case)

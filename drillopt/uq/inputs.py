@@ -18,7 +18,16 @@ input                    unit     entry of p                                    
 ``rayleigh_mass``        1/s      alpha_R                                          batch
 ``rayleigh_stiffness``   s        beta_R                                           batch
 ``stabilizer_stiffness`` N/m      k_stab / the case's (every stabilizer)           batch
+``model_matrices``       1        the run's own M, C, K (random matrices)          batch
 =======================  =======  ===============================================  ========
+
+``model_matrices`` is the model's own error by random matrices (Soize's nonparametric approach,
+:mod:`drillopt.uq.randmat`): a realisation's reduced mass, damping and stiffness are
+L_A^T G_A L_A with germs G_A ~ SG+ of dispersions ``delta_M``, ``delta_C``, ``delta_K`` (0: that
+matrix is the nominal one) around the nominal matrices at the run's setpoint and parameters.
+As an input it is one uniform variable u on [0, 1[, the germs drawn from a generator seeded by
+u (:func:`realisation_matrices`): so it is sampled, ranked by Sobol indices and stored as any
+scalar input, and its values carry the germs' law.
 
 "column" inputs may differ between the realisations of one batch of the lockstep kernel;
 "batch" inputs enter the matrices C and K, which a batch shares, so a study with one runs its
@@ -60,11 +69,14 @@ INPUT_UNITS = {
     "rayleigh_mass": "1/s",
     "rayleigh_stiffness": "s",
     "stabilizer_stiffness": "N/m",
+    "model_matrices": "dimensionless",
 }
 #: the inputs that enter the matrices (shared by a batch of the kernel)
-BATCH_INPUTS = ("rayleigh_mass", "rayleigh_stiffness", "stabilizer_stiffness")
+BATCH_INPUTS = ("rayleigh_mass", "rayleigh_stiffness", "stabilizer_stiffness", "model_matrices")
 #: the keys of an entry of a case's or a study's ``[[uncertain]]`` list
 ENTRY_KEYS = ("parameter", "support", "mean", "std", "cv")
+#: the keys of a ``model_matrices`` entry: the germs' dispersions
+MATRIX_KEYS = ("parameter", "delta_M", "delta_C", "delta_K")
 
 
 @dataclass(frozen=True)
@@ -76,11 +88,14 @@ class UncertainInput:
     parameter : str
         One of :data:`INPUT_UNITS`.
     law : MaxEntLaw
-        Its law, in SI units.
+        Its law, in SI units (``model_matrices``: uniform on [0, 1[, the germs' selector).
+    deltas : (float, float, float), optional
+        ``model_matrices`` only: the dispersions (delta_M, delta_C, delta_K).
     """
 
     parameter: str
     law: MaxEntLaw
+    deltas: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.parameter not in INPUT_UNITS:
@@ -108,11 +123,19 @@ class UncertainInput:
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        return {"parameter": self.parameter, "law": self.law.to_dict()}
+        out: dict[str, Any] = {"parameter": self.parameter, "law": self.law.to_dict()}
+        if self.deltas is not None:
+            out["deltas"] = [float(d) for d in self.deltas]
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> UncertainInput:
-        return cls(parameter=str(data["parameter"]), law=law_from_dict(data["law"]))
+        deltas = data.get("deltas")
+        return cls(
+            parameter=str(data["parameter"]),
+            law=law_from_dict(data["law"]),
+            deltas=None if deltas is None else tuple(float(d) for d in deltas),
+        )
 
 
 def _quantity(value: object, unit: str, field: str) -> float:
@@ -125,7 +148,8 @@ def _quantity(value: object, unit: str, field: str) -> float:
 
 def uncertain_input(entry: Mapping[str, Any], path: str = "uncertain[0]") -> UncertainInput:
     """An input from an entry of a ``[[uncertain]]`` list: ``parameter`` and the information
-    known (``support``, ``mean``, ``std`` or ``cv``), quantities with units or SI numbers.
+    known (``support``, ``mean``, ``std`` or ``cv``), quantities with units or SI numbers; for
+    ``model_matrices`` the dispersions ``delta_M``, ``delta_C``, ``delta_K``.
 
     Raises
     ------
@@ -135,6 +159,8 @@ def uncertain_input(entry: Mapping[str, Any], path: str = "uncertain[0]") -> Unc
     """
     if not isinstance(entry, Mapping):
         raise ValueError(f"{path}: got {entry!r}, expected a table with parameter, support, ...")
+    if entry.get("parameter") == "model_matrices":
+        return _matrix_input(entry, path)
     unknown = sorted(set(entry) - set(ENTRY_KEYS))
     if unknown:
         raise ValueError(f"{path}.{unknown[0]}: unknown key, expected one of {ENTRY_KEYS}")
@@ -174,6 +200,9 @@ def input_entry(u: UncertainInput) -> dict[str, Any]:
     back to the same law)."""
     d = u.law.to_dict()
     out: dict[str, Any] = {"parameter": u.parameter}
+    if u.deltas is not None:
+        out.update(zip(MATRIX_KEYS[1:], u.deltas, strict=True))
+        return out
     if d["kind"] == "gamma":
         out["mean"], out["cv"] = d["mean"], d["cv"]
         return out
@@ -182,6 +211,78 @@ def input_entry(u: UncertainInput) -> dict[str, Any]:
         if key in d:
             out[key] = d[key]
     return out
+
+
+def _matrix_input(entry: Mapping[str, Any], path: str) -> UncertainInput:
+    """A ``model_matrices`` entry: the dispersions delta_M, delta_C, delta_K (at least one)."""
+    unknown = sorted(set(entry) - set(MATRIX_KEYS))
+    if unknown:
+        raise ValueError(f"{path}.{unknown[0]}: unknown key, expected one of {MATRIX_KEYS}")
+    deltas = []
+    for key in MATRIX_KEYS[1:]:
+        d = entry.get(key, 0.0)
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0 <= d < 1:
+            raise ValueError(f"{path}.{key}: got {d!r}, expected a dispersion 0 <= delta < 1")
+        deltas.append(float(d))
+    if not any(deltas):
+        raise ValueError(
+            f"{path}.delta_M: got no dispersion > 0, expected at least one of delta_M, "
+            "delta_C, delta_K"
+        )
+    return UncertainInput(
+        parameter="model_matrices",
+        law=maxent_law(support=(0.0, 1.0), name=f"{path}"),
+        deltas=(deltas[0], deltas[1], deltas[2]),
+    )
+
+
+def matrix_blocks(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> list[np.ndarray]:
+    """The groups of modes the nominal matrices couple: the connected components of the
+    pattern of |M| + |C| + |K| (exact zeros between the blocks of the basis: the axial, the
+    torsional and the lateral modes of the straight string)."""
+    import scipy.sparse as sp
+    import scipy.sparse.csgraph as csgraph
+
+    pattern = (np.abs(M) + np.abs(C) + np.abs(K)) > 0
+    n_comp, labels = csgraph.connected_components(sp.csr_matrix(pattern), directed=False)
+    return [np.flatnonzero(labels == c) for c in range(n_comp)]
+
+
+def realisation_matrices(
+    u: float, deltas: Sequence[float], M: np.ndarray, C: np.ndarray, K: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A realisation's random (M, C, K) from its selector u in [0, 1[ (module docstring).
+
+    Block by block: within each group of modes the nominal matrices couple
+    (:func:`matrix_blocks`), the symmetric part of each matrix with delta > 0 is replaced by
+    L^T G L, G ~ SG+ of that delta (:class:`drillopt.uq.randmat.RandomMatrix`: a rigid mode's
+    zero rows stay zero); the skew-symmetric part (the flowing fluid's, in C and K) and the
+    exact zeros between the blocks are kept: the model's error does not couple what the
+    straight string's symmetry decouples (a full random matrix coupled the axial and torsional
+    modes with the lateral ones and drove the collars into the wall). The germs come from
+    ``default_rng(SeedSequence(floor(u 2^53)))``, M's blocks first, then C's, then K's; a
+    matrix with delta 0 is the nominal one.
+    """
+    from drillopt.uq.randmat import RandomMatrix
+
+    rng = np.random.default_rng(np.random.SeedSequence(int(float(u) * 2.0**53)))
+    mats = [np.asarray(a, float) for a in (M, C, K)]
+    blocks = matrix_blocks(*mats)
+    out = []
+    for name, a, d in zip("MCK", mats, deltas, strict=True):
+        if not d > 0:
+            out.append(a)
+            continue
+        sym, skew = 0.5 * (a + a.T), 0.5 * (a - a.T)
+        rand = np.zeros_like(a)
+        for idx in blocks:
+            sub = sym[np.ix_(idx, idx)]
+            if not np.any(sub):
+                continue  # a block this matrix does not touch (no damping on it, say)
+            rm = RandomMatrix(sub, float(d), name=f"delta_{name}")
+            rand[np.ix_(idx, idx)] = rm.sample(rng)
+        out.append(rand + skew)
+    return out[0], out[1], out[2]
 
 
 def uncertain_inputs(entries: Sequence[Mapping[str, Any]], path: str = "uncertain"):
@@ -259,6 +360,8 @@ def apply_inputs(
         if u.parameter == "formation_strength":
             P[:, P_INDEX["bit_rock_a2"]] = P[:, P_INDEX["bit_rock_a2"]] / x
             P[:, P_INDEX["bit_rock_a4"]] = P[:, P_INDEX["bit_rock_a4"]] * x
+        elif u.parameter == "model_matrices":
+            continue  # not an entry of p: the run's own matrices (realisation_matrices)
         elif u.parameter == "stabilizer_stiffness":
             k_case = case.stabilizers[0].stiffness
             P[:, P_INDEX["stabilizer_stiffness_factor"]] = x / k_case
@@ -276,11 +379,14 @@ __all__ = [
     "BATCH_INPUTS",
     "ENTRY_KEYS",
     "INPUT_UNITS",
+    "MATRIX_KEYS",
     "UncertainInput",
     "apply_inputs",
     "check_inputs",
     "input_entry",
+    "matrix_blocks",
     "needs_single_batches",
+    "realisation_matrices",
     "uncertain_input",
     "uncertain_inputs",
 ]

@@ -34,7 +34,7 @@ from drillopt.dynamics.simulation import DEFAULT_CHUNK, Simulator, simulator
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.case import Case
 from drillopt.reduced.model import Model
-from drillopt.uq.inputs import UncertainInput, apply_inputs
+from drillopt.uq.inputs import UncertainInput, apply_inputs, realisation_matrices
 
 #: time series kept per scenario (name -> unit); the per-node ones are reduced to their maximum
 #: over the nodes at each instant
@@ -266,8 +266,23 @@ class ScenarioRunner:
         P = np.stack([sim.parameters(bit_force, rotary_speed, inlet_velocity, d) for d in dev])
         if inputs:
             P = apply_inputs(self.case, P, inputs, values)
+        matrices = None
+        names = [u.parameter for u in inputs]
+        if "model_matrices" in names:
+            # the run's own random matrices around the nominal ones at its p
+            from drillopt.dynamics.reference import NumpyReference
+
+            if P.shape[0] != 1:
+                raise ValueError(
+                    f"batch: got {self.batch}, expected 1 with random matrices (model_matrices: "
+                    "the matrices are shared by a batch)"
+                )
+            j = names.index("model_matrices")
+            ref = NumpyReference(rs, P[0])
+            matrices = realisation_matrices(values[0, j], inputs[j].deltas, ref.M, ref.C, ref.K)
         run = self.engine.run(
             P,
+            matrices=matrices,
             window=self.window,
             stop_on_nonconvergence=sim.stop_on_nonconvergence,
             save_every=self.save_every,

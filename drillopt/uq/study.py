@@ -149,6 +149,10 @@ class MonteCarloStudy:
             object.__setattr__(
                 self, "options", dataclasses.replace(self.options, eccentricity_input=True)
             )
+        if "model_matrices" in names and not self.options.random_matrices:
+            object.__setattr__(
+                self, "options", dataclasses.replace(self.options, random_matrices=True)
+            )
         if self.design is not None:
             rows = tuple(tuple(float(x) for x in r) for r in self.design)
             width = 1 + len(self.inputs)
