@@ -64,6 +64,12 @@ It is a TOML file, loaded and validated by `drillopt.optim.studyfile.load_study`
 be left out; its defaults then apply. Whatever units the file uses, the decisions are stored in
 the order (bit force in N, inlet velocity in m/s, rotary speed in rad/s).
 
+Other uncertain inputs (bit-rock constants, a formation strength, friction, damping, the
+stabilizer's stiffness, the eccentricity) may be listed as `[[uncertain]]` tables, each with
+`parameter` and what is known of it (`support`, `mean`, `std` or `cv`): they become scenario
+variables beside the hook load. Their keys, laws and where each enters the model are in
+`docs/uncertainty.md` (sections 6 and 9); random matrices (`model_matrices`) are refused here.
+
 {UNITS}
 ## Example
 

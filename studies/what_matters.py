@@ -35,7 +35,8 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-#: the shipped robust optimum (docs/optimization.md, "Robust versus nominal"): f_c, rpm, U_i
+#: the shipped robust optimum (docs/optimization.md, "The shipped study: robust versus nominal"):
+#: f_c, rpm, U_i
 ROBUST_OPTIMUM = (94.24e3, 200.0, 1.141)
 
 

@@ -1,7 +1,8 @@
 """Uncertainty quantification (docs/model.md sections 8-9): the maximum-entropy law of the hook
 load, scenario batches, Monte Carlo studies (study, store, executors, workers, result), ensemble
 statistics and Gauss quadrature over the law; maximum-entropy laws of other uncertain inputs and
-random matrices for model uncertainty (docs/uncertainty.md).
+random matrices for model uncertainty, where they enter the model, and global sensitivity
+studies over them (docs/uncertainty.md).
 """
 
 import lazy_loader
@@ -68,6 +69,21 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "STATUS",
             "ScenarioBatch",
             "ScenarioRunner",
+        ],
+        "gsa": [
+            "OUTPUTS",
+            "SensitivityResult",
+            "SensitivityStudy",
+            "load_sensitivity_study",
+            "run_sensitivity",
+        ],
+        "inputs": [
+            "INPUT_UNITS",
+            "UncertainInput",
+            "apply_inputs",
+            "realisation_matrices",
+            "uncertain_input",
+            "uncertain_inputs",
         ],
         "sobol": [
             "SobolDesign",
