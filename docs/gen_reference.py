@@ -44,6 +44,13 @@ basis and the optional excitation and nonlinear forces (the model is described i
 and accepted by every command of `drillopt` in place of a built-in case name; the built-in case
 `ritto2009`, the data of Ritto, Soize and Sampaio (2009), is the default everywhere.
 
+A case may also declare uncertain inputs as `[[uncertain]]` tables (each a `parameter` and what
+is known of it: `support`, `mean`, `std` or `cv`; or `delta_M`, `delta_C`, `delta_K` for random
+matrices). They are kept as written and read into maximum-entropy laws by the studies of the
+case (`drillopt montecarlo`, `drillopt sensitivity`, the optimiser), where a study's own
+`[[uncertain]]` table of the same parameter replaces the case's; the keys and where each
+parameter enters the model are in `docs/uncertainty.md` (section 6).
+
 {UNITS}
 ## Example
 

@@ -244,3 +244,41 @@ def test_cli_montecarlo_inputs(tmp_path, capsys):
     assert "--inputs" in err and "uncertain[0].support[1]" in err
     assert main([*args[:-1], str(tmp_path / "missing.toml")]) == 2
     assert "expected a TOML file with [[uncertain]] tables" in capsys.readouterr().err
+
+
+def test_case_file_declares_inputs(tmp_path, capsys):
+    """A case's [[uncertain]] tables: kept by load_case and written back by case_to_dict, read
+    into laws by case_inputs, taken by drillopt montecarlo, replaced by a study's of the same
+    parameter; a table without a parameter refused by name."""
+    import json
+
+    from drillopt.cli.app import main
+    from drillopt.io.casefile import CaseError, case_to_dict, load_case
+    from drillopt.uq.inputs import case_inputs, merged_inputs
+
+    raw = case_to_dict(load_case("ritto2009"))
+    raw["uncertain"] = [
+        {"parameter": "contact_friction", "support": [0.0, 0.01]},
+        {"parameter": "formation_strength", "support": [0.9, 1.1]},
+    ]
+    case = load_case(raw)
+    assert load_case(case_to_dict(case)) == case
+    ins = case_inputs(case)
+    assert [u.parameter for u in ins] == ["contact_friction", "formation_strength"]
+    study = uncertain_inputs([{"parameter": "formation_strength", "support": [0.5, 1.5]}])
+    both = merged_inputs(ins, study)
+    assert [u.parameter for u in both] == ["contact_friction", "formation_strength"]
+    assert both[1].law.support == (0.5, 1.5)
+    import tomli_w
+
+    f = tmp_path / "case.toml"
+    f.write_bytes(tomli_w.dumps(case_to_dict(case)).encode())
+    args = ["montecarlo", str(f), "--samples", "2", "--sigma", "5 kN", "--t-end", "0.4"]
+    assert main([*args, "--executor", "serial", "--json", "--quiet"]) == 0
+    assert set(json.loads(capsys.readouterr().out)["inputs"]) == {
+        "contact_friction",
+        "formation_strength",
+    }
+    raw["uncertain"] = [{"support": [0, 1]}]
+    with pytest.raises(CaseError, match=r"uncertain\[0\]"):
+        load_case(raw)

@@ -168,9 +168,12 @@ def _montecarlo(args: argparse.Namespace) -> int:
     )
 
     from drillopt.uq.executors import WorkerLost, interrupt_status
+    from drillopt.uq.inputs import case_inputs, merged_inputs
     from drillopt.uq.montecarlo import MonteCarloStudy, StudyInterrupted, run_montecarlo
 
-    declared = read_inputs(args.inputs) if args.inputs else ()
+    declared = case_inputs(sp.case)
+    if args.inputs:
+        declared = merged_inputs(declared, read_inputs(args.inputs))
 
     try:
         study = MonteCarloStudy(
@@ -324,7 +327,8 @@ def add_parser(sub: Any) -> None:
         "--inputs",
         metavar="FILE",
         help="other uncertain inputs: the [[uncertain]] tables of a TOML file (a sensitivity "
-        "study file, say; docs/uncertainty.md); realisation k draws each from its own stream",
+        "study file, say; docs/uncertainty.md), beside the case's own (a file's input replaces "
+        "the case's of the same parameter); realisation k draws each from its own stream",
     )
     s.add_argument("--store", metavar="PATH", help="Zarr directory the results stream to")
     s.add_argument("--resume", action="store_true", help="continue the study in --store")

@@ -42,6 +42,10 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "mesh_nodes",
             "save_case",
         ],
+        "uncertainfile": [
+            "uncertain_entries",
+            "uncertain_tables",
+        ],
         "atomic": [
             "ResultNotWritten",
             "write_atomic",

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 from drillopt.io.schema import choice_problem
 
@@ -438,6 +439,10 @@ class Case:
         g (m/s2).
     description : str
         Free text.
+    uncertain : tuple
+        The uncertain inputs the case declares (its ``[[uncertain]]`` tables as written, each a
+        tuple of (key, value) pairs); read into laws by :func:`drillopt.uq.inputs.case_inputs`
+        (docs/uncertainty.md section 6).
     """
 
     name: str
@@ -458,6 +463,7 @@ class Case:
     stabilizers: tuple[Stabilizer, ...] = ()
     gravity: float = 9.81
     description: str = ""
+    uncertain: tuple[tuple[tuple[str, Any], ...], ...] = ()
 
     @property
     def length(self) -> float:

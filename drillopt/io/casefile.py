@@ -59,6 +59,7 @@ from drillopt.io.schema import (
     si,
     suggestion,
 )
+from drillopt.io.uncertainfile import uncertain_entries, uncertain_tables
 
 __all__ = [
     "CaseError",
@@ -285,7 +286,10 @@ def _build(
     if not isinstance(data, Mapping):
         raise CaseError([f"case: got {show(data)}, expected a table (a TOML document)"], source)
     ck = Checker()
-    top = data
+    # the uncertain inputs: [[uncertain]] tables kept as written (their laws and units are read
+    # by drillopt.uq.inputs.case_inputs, a later stage)
+    top = dict(data)
+    uncertain = uncertain_tables(ck, top.pop("uncertain", []))
     head = ck.read(top, "", CASE_SCHEMA)  # reports the unknown keys too
     assert head is not None
     for t in CASE_SCHEMA.tables:
@@ -341,6 +345,7 @@ def _build(
         top_drive=top_drive,
         rig=rig,
         fatigue=fatigue,
+        uncertain=uncertain,
     )
     return _complete_support(case, hook_load_defaults, source)
 
@@ -563,6 +568,8 @@ def case_to_dict(case: Case) -> dict[str, Any]:
         out["rig"] = dump_fields(case.rig, _T("rig").fields)
     if case.fatigue != Fatigue():
         out["fatigue"] = dump_fields(case.fatigue, _T("fatigue").fields)
+    if case.uncertain:
+        out["uncertain"] = uncertain_entries(case.uncertain)
     return out
 
 

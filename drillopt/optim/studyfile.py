@@ -60,7 +60,13 @@ from drillopt.optim.studydecisions import (
 )
 from drillopt.optim.studyschema import STUDY_SCHEMA, check_critical, check_sigma
 from drillopt.reduced.critical import CRITICAL_FLOW_MARGIN, CriticalBitForce
-from drillopt.uq.inputs import check_inputs, input_entry, uncertain_inputs
+from drillopt.uq.inputs import (
+    case_inputs,
+    check_inputs,
+    input_entry,
+    merged_inputs,
+    uncertain_inputs,
+)
 
 __all__ = ["load_study", "study_to_dict", "save_study"]
 
@@ -303,6 +309,14 @@ def _build(
             )
             ver["out_of_sample_seed"] = None
 
+    if case is not None and case.uncertain:
+        # the case's own inputs, replaced by the study's of the same parameter
+        try:
+            inputs = merged_inputs(case_inputs(case), inputs)
+        except ValueError as err:
+            field, _, rest = str(err).partition(": got ")
+            got, _, expected = rest.partition(", expected ")
+            ck.add(f"case ({field})", got, expected or str(err))
     if any(u.parameter == "model_matrices" for u in inputs):
         ck.add(
             "uncertain",

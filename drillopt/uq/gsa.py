@@ -38,7 +38,7 @@ else:  # pragma: no cover
 from drillopt.io.case import Case
 from drillopt.io.casefile import case_to_dict, load_case
 from drillopt.io.inputs import as_si, hook_load_sigma, inlet_velocity, rotary_speed, seconds
-from drillopt.uq.inputs import UncertainInput, uncertain_inputs
+from drillopt.uq.inputs import UncertainInput, case_inputs, merged_inputs, uncertain_inputs
 from drillopt.uq.maxent import BetaLaw, MaxEntLaw
 from drillopt.uq.study import MonteCarloStudy
 
@@ -425,7 +425,8 @@ def sensitivity_study_from_dict(
     entries = raw.get("uncertain", [])
     if not isinstance(entries, list):
         raise ValueError(f"uncertain: got {entries!r}, expected a list of [[uncertain]] tables")
-    inputs = uncertain_inputs(entries)
+    # the case's own inputs, then the file's (which replace the case's of the same parameter)
+    inputs = merged_inputs(case_inputs(case), uncertain_inputs(entries))
     name = raw.get("name", "sensitivity")
     if not isinstance(name, str) or not name:
         raise ValueError(f"name: got {name!r}, expected a non-empty text")

@@ -53,6 +53,7 @@ import numpy as np
 
 from drillopt.dynamics.system import P_INDEX
 from drillopt.io.case import Case
+from drillopt.io.uncertainfile import uncertain_entries
 from drillopt.io.units import UnitError, parse_quantity
 from drillopt.uq.maxent import MaxEntLaw, law_from_dict, maxent_law
 
@@ -285,6 +286,20 @@ def realisation_matrices(
     return out[0], out[1], out[2]
 
 
+def case_inputs(case: Case) -> tuple[UncertainInput, ...]:
+    """The uncertain inputs a case declares (its ``[[uncertain]]`` tables)."""
+    return uncertain_inputs(uncertain_entries(case.uncertain), "case uncertain")
+
+
+def merged_inputs(
+    first: Sequence[UncertainInput], then: Sequence[UncertainInput]
+) -> tuple[UncertainInput, ...]:
+    """``first`` (a case's inputs) with ``then`` (a study's) added; a study's input replaces the
+    case's of the same parameter."""
+    names = {u.parameter for u in then}
+    return (*(u for u in first if u.parameter not in names), *then)
+
+
 def uncertain_inputs(entries: Sequence[Mapping[str, Any]], path: str = "uncertain"):
     """The inputs of a ``[[uncertain]]`` list (each parameter at most once)."""
     out: list[UncertainInput] = []
@@ -382,9 +397,11 @@ __all__ = [
     "MATRIX_KEYS",
     "UncertainInput",
     "apply_inputs",
+    "case_inputs",
     "check_inputs",
     "input_entry",
     "matrix_blocks",
+    "merged_inputs",
     "needs_single_batches",
     "realisation_matrices",
     "uncertain_input",
