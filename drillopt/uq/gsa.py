@@ -142,24 +142,10 @@ class SensitivityStudy:
     def montecarlo_study(self, design) -> MonteCarloStudy:
         """The Monte Carlo study of the design's rows (W_0, inputs...), or of one placeholder
         realisation (``design=None``: for the checks and the setpoint)."""
-        rows = design
-        if rows is None:
-            return MonteCarloStudy(
-                case=self.case,
-                sigma=self.sigma,
-                samples=1,
-                seed=self.seed,
-                options=self.options,
-                bit_force=self.bit_force,
-                rotary_speed=self.rotary_speed,
-                inlet_velocity=self.inlet_velocity,
-                window=self.window,
-                inputs=self.inputs,
-            )
         return MonteCarloStudy(
             case=self.case,
             sigma=self.sigma,
-            samples=len(rows),
+            samples=1 if design is None else len(design),
             seed=self.seed,
             options=self.options,
             bit_force=self.bit_force,
@@ -167,7 +153,7 @@ class SensitivityStudy:
             inlet_velocity=self.inlet_velocity,
             window=self.window,
             inputs=self.inputs,
-            design=rows,
+            design=design,
         )
 
     def spec(self) -> dict[str, Any]:
