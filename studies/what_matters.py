@@ -1,6 +1,7 @@
 """What matters most: the seed's closing question, answered with Sobol indices.
 
-Run: ``python studies/what_matters.py [--samples N] [--out-dir DIR] [--workers K] [--resume]``
+Run: ``python studies/what_matters.py [--samples N] [--out-dir DIR] [--workers K] [--resume]
+[--points seed,robust] [--stresses]``
 
 The seed ends: "there are many sources of uncertainties in this problem, so more stochastic
 analysis should be done to identify the uncertainties that affect the most the performance of the
@@ -127,6 +128,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--points", default="seed,robust", help="setpoints to study: seed, robust (default both)"
     )
+    ap.add_argument(
+        "--stresses",
+        action="store_true",
+        help="also the largest von Mises stress along the string (the runs keep their states: "
+        "about 0.3 s more per 20 s run)",
+    )
     args = ap.parse_args(argv)
 
     from drillopt.uq.gsa import load_sensitivity_study, run_sensitivity
@@ -135,6 +142,8 @@ def main(argv: list[str] | None = None) -> int:
     base = load_sensitivity_study(args.study)
     if args.samples:
         base = dataclasses.replace(base, samples=args.samples)
+    if args.stresses and "max_von_mises_pa" not in base.outputs:
+        base = dataclasses.replace(base, outputs=(*base.outputs, "max_von_mises_pa"))
     f_c, rpm, u_in = ROBUST_OPTIMUM
     import math
 

@@ -282,3 +282,27 @@ def test_case_file_declares_inputs(tmp_path, capsys):
     raw["uncertain"] = [{"support": [0, 1]}]
     with pytest.raises(CaseError, match=r"uncertain\[0\]"):
         load_case(raw)
+
+
+def test_montecarlo_stresses_metric_equals_run_stresses():
+    """``stresses=True``: each realisation's ``max_von_mises_pa`` is the largest von Mises
+    stress of :func:`drillopt.lateral.stress.run_stresses` on the same run (its states kept),
+    bit for bit, over the study's window; with the unbalance the string bends (more than the
+    axial stress alone)."""
+    from drillopt.dynamics.simulation import simulator
+    from drillopt.lateral.stress import run_stresses
+
+    case = load_case("ritto2009_unbalanced")
+    st = MonteCarloStudy(
+        case, sigma=5e3, samples=2, seed=3, options=SHORT, window=(0.2, 0.4), stresses=True
+    )
+    res = run_montecarlo(st, executor="serial")
+    vm = res.metrics()["max_von_mises_pa"]
+    sim = simulator(case, SHORT)
+    for k in range(2):
+        p = sim.parameters(hook_load_deviation=float(res.hook_load_deviation[k]))
+        one = sim.run(p, keep_states=True)
+        ref = run_stresses(one, sim.model, window=(0.2, 0.4))
+        assert vm[k] == float(ref.max_von_mises.max())
+    plain = MonteCarloStudy(case, sigma=5e3, samples=2, seed=3, options=SHORT)
+    assert "max_von_mises_pa" not in run_montecarlo(plain, executor="serial").metrics()

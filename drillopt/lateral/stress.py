@@ -374,6 +374,7 @@ def modal_stresses(
     nodes: tuple[int, ...] = (),
     scf: float | None = None,
     curve=None,
+    fatigue: bool = True,
 ) -> StringStresses:
     """The stresses along the string from a run's modal coordinates (what :func:`run_stresses`
     computes, without a Result: the operating map's workers call it on the engine's states).
@@ -391,6 +392,9 @@ def modal_stresses(
         The run's f_c (N) and U_i (m/s): the prestress's true axial force at them.
     window, nodes, scf, curve
         As in :func:`run_stresses`.
+    fatigue : bool
+        Count the cycles and the damage (the rainflow counting is nearly all of the cost);
+        False leaves ``damage_per_hour`` NaN (the stresses only).
 
     Returns
     -------
@@ -444,8 +448,12 @@ def modal_stresses(
             axial / pts.area[col] + k * (m_y * np.sin(tx + alpha) - m_z * np.cos(tx + alpha))
         )
         fibres[alpha] = fibre
+        if not fatigue:
+            continue
         rates = np.array([damage_rate_per_hour(f, duration, curve) for f in fibre])
         damage = np.maximum(damage, rates)
+    if not fatigue:
+        damage = np.full(pts.size, np.nan)
     series = {}
     for node in nodes:
         hit = np.flatnonzero(pts.node == int(node))

@@ -50,7 +50,11 @@ OUTPUTS = {
     "max_wob_over_critical": ("1", "largest weight-on-bit over f_c,cr at the flow"),
     "max_top_drive_torque_n_m": ("N m", "largest top-drive torque"),
     "max_contact_force_n": ("N", "largest lateral contact force"),
+    "max_von_mises_pa": ("Pa", "largest von Mises stress along the string (kept states: slower)"),
 }
+#: the outputs of a study that names none (the von Mises stress only when asked: its runs keep
+#: their states)
+DEFAULT_OUTPUTS = tuple(o for o in OUTPUTS if o != "max_von_mises_pa")
 #: the severity above which stick-slip counts as severe
 SEVERE = 0.5
 #: keys of a sensitivity study file
@@ -106,7 +110,7 @@ class SensitivityStudy:
     rotary_speed: float | None = None
     inlet_velocity: float | None = None
     window: tuple[float, float] | None = None
-    outputs: tuple[str, ...] = tuple(OUTPUTS)
+    outputs: tuple[str, ...] = DEFAULT_OUTPUTS
     name: str = "sensitivity"
 
     def __post_init__(self) -> None:
@@ -154,6 +158,7 @@ class SensitivityStudy:
             window=self.window,
             inputs=self.inputs,
             design=design,
+            stresses="max_von_mises_pa" in self.outputs,
         )
 
     def spec(self) -> dict[str, Any]:
@@ -368,7 +373,7 @@ def sensitivity_study_from_dict(
     for key, val in (("samples", samples), ("seed", seed)):
         if isinstance(val, bool) or not isinstance(val, int) or val < 0:
             raise ValueError(f"{key}: got {val!r}, expected an integer >= 0")
-    outputs = raw.get("outputs", list(OUTPUTS))
+    outputs = raw.get("outputs", list(DEFAULT_OUTPUTS))
     if not isinstance(outputs, list) or not all(isinstance(o, str) for o in outputs):
         raise ValueError(f"outputs: got {outputs!r}, expected a list of names of {list(OUTPUTS)}")
     sp = _table(raw, "setpoint")
@@ -435,6 +440,7 @@ def sensitivity_study_from_dict(
 
 
 __all__ = [
+    "DEFAULT_OUTPUTS",
     "OUTPUTS",
     "SEVERE",
     "SensitivityResult",

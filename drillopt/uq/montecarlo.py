@@ -132,6 +132,7 @@ def run_montecarlo(
         (f_c, u_in, omega),
         compiler,
         study.inputs,
+        study.stresses,
     )
     n_done = int(np.count_nonzero(status >= 0))
     state = {"done": n_done}

@@ -88,7 +88,13 @@ class MonteCarloResult:
         return self.group[name]
 
     def metrics(self) -> dict[str, np.ndarray]:
-        return {name: np.asarray(self.group[f"metric_{name}"][:]) for name in METRICS}
+        """name -> (N,) per-realisation metrics (:data:`~drillopt.uq.scenarios.METRICS`, and
+        ``max_von_mises_pa`` when the study computed the stresses)."""
+        names = (
+            *METRICS,
+            *(("max_von_mises_pa",) if "metric_max_von_mises_pa" in self.group else ()),
+        )
+        return {name: np.asarray(self.group[f"metric_{name}"][:]) for name in names}
 
     def statistics(
         self,

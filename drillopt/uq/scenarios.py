@@ -140,6 +140,10 @@ class ScenarioRunner:
         Keep every ``save_every``-th step of the series (metrics use every step).
     window : (float, float), optional
         Window of the metrics (default: the whole run).
+    stresses : bool
+        Also the metric ``max_von_mises_pa``: the largest von Mises stress along the string over
+        the window (:func:`drillopt.lateral.stress.modal_stresses` on every step's modal
+        coordinates, the case's stress-concentration factor; no fatigue counting).
     """
 
     def __init__(
@@ -152,8 +156,10 @@ class ScenarioRunner:
         chunk: int = DEFAULT_CHUNK,
         save_every: int = 1,
         window: tuple[float, float] | None = None,
+        stresses: bool = False,
     ) -> None:
         self.batch = _check_positive_int("batch", batch)
+        self.stresses = bool(stresses)
         self.save_every = _check_positive_int("save_every", save_every)
         t0 = time.perf_counter()
         self.sim: Simulator = simulator(
@@ -168,7 +174,7 @@ class ScenarioRunner:
             self.sim.setup,
             self.batch,
             self.sim.chunk,
-            (*SERIES, "iterations"),
+            (*SERIES, "iterations", *(("state",) if self.stresses else ())),
             compiler,
         )
         self.mapped: CompiledFunction = self.engine.compiled
@@ -248,7 +254,7 @@ class ScenarioRunner:
             time=parts[0].time,
             series={k: np.concatenate([b.series[k] for b in parts]) for k in SERIES},
             iterations=np.concatenate([b.iterations for b in parts]),
-            metrics={k: np.concatenate([b.metrics[k] for b in parts]) for k in METRICS},
+            metrics={k: np.concatenate([b.metrics[k] for b in parts]) for k in parts[0].metrics},
             status=np.concatenate([b.status for b in parts]),
             failure_time=np.concatenate([b.failure_time for b in parts]),
             wall_time_s=sum(b.wall_time_s for b in parts),
@@ -301,6 +307,9 @@ class ScenarioRunner:
                 f"(step {step})"
             )
         metrics = {name: run.metrics[name].astype(float) for name in METRICS}
+        if self.stresses:
+            metrics["max_von_mises_pa"] = self._max_von_mises(run, P)
+        run.series.pop("state", None)  # the states stay here
         return ScenarioBatch(
             deviations=dev.copy(),
             hook_load=rs.hook_load_max - P[:, 0] + P[:, 3],
@@ -313,6 +322,29 @@ class ScenarioRunner:
             wall_time_s=time.perf_counter() - t_wall,
             messages=messages,
         )
+
+    def _max_von_mises(self, run, P: np.ndarray) -> np.ndarray:
+        """The largest von Mises stress (Pa) of each column over the window; NaN if it failed."""
+        from drillopt.lateral.stress import modal_stresses
+
+        states = run.series["state"]
+        n = self.sim.system.n
+        t = np.arange(states.shape[1]) * self.save_every * self.sim.system.options.dt
+        out = np.full(states.shape[0], np.nan)
+        for c in range(states.shape[0]):
+            if run.status[c] != 0:
+                continue
+            st = modal_stresses(
+                states[c, :, :n],
+                t,
+                self.sim.model,
+                float(P[c, 0]),
+                float(P[c, 1]),
+                self.window,
+                fatigue=False,
+            )
+            out[c] = float(st.max_von_mises.max())
+        return out
 
 
 __all__ = ["METRICS", "SERIES", "STATUS", "ScenarioBatch", "ScenarioRunner"]

@@ -205,6 +205,8 @@ def create_arrays(group, study: MonteCarloStudy) -> None:
     arr("iterations", (N, T), (B, tc), "i2", 0, ("realisation", "time"))
     for name in METRICS:
         arr(f"metric_{name}", (N,), (B,), "f8", np.nan, ("realisation",))
+    if study.stresses:
+        arr("metric_max_von_mises_pa", (N,), (B,), "f8", np.nan, ("realisation",), "Pa")
     nb = study.n_batches
     arr("batch_wall_time", (nb,), (nb,), "f8", np.nan, ("batch",), "s")
 
@@ -216,6 +218,8 @@ def write_batch(group, study: MonteCarloStudy, b: int, out: ScenarioBatch) -> No
     group["iterations"][sl, :] = out.iterations
     for name in METRICS:
         group[f"metric_{name}"][sl] = out.metrics[name]
+    if study.stresses:
+        group["metric_max_von_mises_pa"][sl] = out.metrics["max_von_mises_pa"]
     group["failure_time"][sl] = out.failure_time
     wall = group["batch_wall_time"]
     wall[b] = out.wall_time_s

@@ -91,6 +91,9 @@ class MonteCarloStudy:
         Other uncertain inputs (:mod:`drillopt.uq.inputs`); realisation k draws input j from
         ``SeedSequence(seed, spawn_key=(k, inputs[j].spawn_key()))``. With an eccentricity among
         them the options get ``eccentricity_input=True``.
+    stresses : bool
+        Also each realisation's largest von Mises stress along the string
+        (``metric_max_von_mises_pa``; the runs keep their states for it: slower).
     design : tuple of tuples, optional
         Explicit realisations instead of random draws (a sensitivity design): row k is
         (W_0, value of each input) in SI; ``samples`` must be its number of rows. The seed is
@@ -110,6 +113,7 @@ class MonteCarloStudy:
     window: tuple[float, float] | None = None
     inputs: tuple[UncertainInput, ...] = ()
     design: tuple[tuple[float, ...], ...] | None = None
+    stresses: bool = False
 
     def __post_init__(self) -> None:
         for name in ("samples", "batch", "save_every"):
@@ -248,6 +252,7 @@ class MonteCarloStudy:
             "window": None if self.window is None else [float(w) for w in self.window],
             "inputs": [u.to_dict() for u in self.inputs],
             "design": None if self.design is None else [list(r) for r in self.design],
+            "stresses": bool(self.stresses),
         }
 
     @classmethod
@@ -266,6 +271,7 @@ class MonteCarloStudy:
             window=None if spec["window"] is None else tuple(spec["window"]),
             inputs=tuple(UncertainInput.from_dict(u) for u in spec.get("inputs", [])),
             design=None if spec.get("design") is None else tuple(map(tuple, spec["design"])),
+            stresses=bool(spec.get("stresses", False)),
         )
 
     def key(self) -> str:

@@ -31,6 +31,7 @@ class Runtime:
     setpoint: tuple[float, float, float]
     compiler: str | None
     inputs: tuple[UncertainInput, ...] = ()
+    stresses: bool = False
 
 
 RUNNERS: dict[str, ScenarioRunner] = {}
@@ -48,6 +49,7 @@ def runner(rt: Runtime) -> ScenarioRunner:
             compiler=rt.compiler,
             save_every=rt.save_every,
             window=rt.window,
+            stresses=rt.stresses,
         )
     return RUNNERS[rt.key]
 
