@@ -152,3 +152,15 @@ def test_cli_store_resume_gives_the_same_indices(study_file, capsys, tmp_path):
     assert main([*args, "--store", str(store), "--resume"]) == 0
     b = json.loads(capsys.readouterr().out)
     assert a["outputs"] == b["outputs"]
+
+
+def test_von_mises_output_keeps_the_states(study_file):
+    """Asking for the lateral stress turns the stresses on in the runs (and only then)."""
+    import tomllib
+
+    raw = tomllib.loads(study_file.read_text())
+    assert not sensitivity_study_from_dict(raw).montecarlo_study(None).stresses
+    raw["outputs"] = ["mean_rop_m_per_h", "max_von_mises_pa"]
+    st = sensitivity_study_from_dict(raw)
+    assert st.montecarlo_study(None).stresses
+    assert "max_von_mises_pa" in OUTPUTS
