@@ -171,7 +171,8 @@ class MonteCarloResult:
         )
         # the other uncertain inputs (drillopt.uq.inputs): each law and its draws' statistics
         # (SI: the unit of each parameter, drillopt.uq.inputs.INPUT_UNITS)
-        out["inputs"] = {}
+        if study.inputs:  # a hook-load-only study's summary is unchanged
+            out["inputs"] = {}
         for u in study.inputs:
             x = np.asarray(self.group[f"input_{u.parameter}"][:])[self.done]
             out["inputs"][u.parameter] = {
