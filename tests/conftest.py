@@ -6,6 +6,12 @@ never into the user's cache. The workers of pytest-xdist and the processes the t
 share it (through ``DRILLOPT_CACHE_DIR``), so a kernel that several modules need is compiled
 once per machine, not once per module; a fresh machine (CI) starts it empty. Tests of the cache
 itself set ``DRILLOPT_CACHE_DIR`` to folders of their own.
+
+The order of a session (pytest-xdist): whole modules go to the workers, the longest first
+(:data:`LONGEST_FIRST`), so that the session ends on short modules, both workers busy to the end,
+and a module's fixtures (its simulators, studies and compiled kernels) are built by one worker,
+not by both. Only the order and the split among workers change, not what runs; ``--dist`` with
+another mode than the default ``load`` keeps that mode.
 """
 
 from __future__ import annotations
@@ -43,3 +49,44 @@ def private_codegen_cache(session_codegen_cache):
         mp.setenv("DRILLOPT_CACHE_DIR", str(session_codegen_cache))
         mp.delenv("DRILLOPT_NO_COMPILE", raising=False)
         yield session_codegen_cache
+
+
+#: The modules that take longest from an empty code cache, longest first (measured on 2 cores:
+#: about 60 s down to 15 s of worker time each; the others take less and keep their order).
+#: Only the balance of the workers depends on this list: a stale one costs time, not results.
+LONGEST_FIRST = (
+    "test_optim_gradients.py",
+    "test_uncertain_inputs.py",
+    "test_montecarlo.py",
+    "test_randmat_runs.py",
+    "test_acceptance.py",
+    "test_map.py",
+    "test_nonlinear_dynamics.py",
+    "test_campbell.py",
+    "test_nonlinear_forces.py",
+    "test_cli_nonlinear.py",
+    "test_lane_kernel.py",
+    "test_dynamics_consistency.py",
+    "test_map_stresses.py",
+    "test_cli_simulate.py",
+)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(session, config, items):
+    """The modules of LONGEST_FIRST first, in its order; the tests of a module, and the other
+    modules, in the order pytest gives them (a stable sort)."""
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONGEST_FIRST)))
+
+
+@pytest.hookimpl(tryfirst=True, optionalhook=True)
+def pytest_xdist_make_scheduler(config, log):
+    """pytest-xdist's default ``load`` mode by whole modules, in the collection's order (the
+    module docstring): xdist's ``loadscope`` without its reordering by test count."""
+    if config.getvalue("dist") != "load":
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    config.option.loadscopereorder = False
+    return LoadScopeScheduling(config, log)

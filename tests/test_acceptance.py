@@ -63,8 +63,11 @@ def test_the_comparison_sees_a_change():
     assert acceptance.differences(a, {"x": {"json": {"k": 1, "l": [1, 2]}}})  # int vs float
 
 
-def test_quick_commands_unchanged():
-    _check(QUICK)
+@pytest.mark.parametrize("name", QUICK)
+def test_quick_commands_unchanged(name):
+    """One quick command per test (each a process of its own), so that the workers of
+    pytest-xdist share them."""
+    _check([name])
 
 
 @pytest.mark.slow

@@ -21,6 +21,7 @@ a second simulator with the same step cost a load, not a compile).
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import math
 
 import numpy as np
@@ -60,17 +61,25 @@ def _constants(sim, p) -> tuple[dict[str, np.ndarray], np.ndarray]:
     return consts, _dense(out[-1]).ravel()
 
 
+#: steps per call of the single-column rollout in _roll: a rollout of 500 steps builds in
+#: 0.4 s, one of 1000 in 3 s (the energy runs' system: the build time grows faster than the
+#: steps)
+ROLL_STEPS = 500
+
+
 def _roll(sim, p, x0, n_chunks: int) -> np.ndarray:
     """States after each step (n_chunks * chunk, 3 n) from a custom x0, by the single-column
-    rollout (the kernel's states equal it bit for bit: tests/test_kernel.py)."""
+    rollout (the kernel's states equal it bit for bit: tests/test_kernel.py), called on
+    ROLL_STEPS steps at a time."""
     out = sim.setup.function(p)
     consts = out[:-1]
     x = np.asarray(x0, float)
     h = sim.system.options.dt
     rows = []
-    roll = sim.symbolic.rollout(sim.chunk)
-    for k in range(n_chunks):
-        X = _dense(roll(x, k * sim.chunk * h, p, *consts)[0]).T
+    assert sim.chunk % ROLL_STEPS == 0
+    roll = sim.symbolic.rollout(ROLL_STEPS)
+    for k in range(n_chunks * sim.chunk // ROLL_STEPS):
+        X = _dense(roll(x, k * ROLL_STEPS * h, p, *consts)[0]).T
         rows.append(X)
         x = X[-1]
     return np.vstack(rows)
@@ -124,7 +133,9 @@ def seed_model(seed):
 
 @pytest.fixture(scope="module")
 def seed_sim(seed, seed_model):
-    return simulator(seed, _options(t_end=20.0), model=seed_model)
+    # every run of the seed case here keeps the states: only that engine is built (on first
+    # use), one kernel for the module's seed runs
+    return simulator(seed, _options(t_end=20.0), model=seed_model, compile_rollout=False)
 
 
 @pytest.fixture(scope="module")
@@ -183,7 +194,8 @@ def steady_runs(seed, seed_model, seed_sim):
     out = {}
     for wob in STEADY_WOB:
         phys = _settling(seed, seed_model, seed_sim, wob)
-        sim = simulator(seed, _options(t_end=phys["t_end"]), model=seed_model)
+        opts = _options(t_end=phys["t_end"])
+        sim = simulator(seed, opts, model=seed_model, compile_rollout=False)
         res = sim.run(sim.parameters(bit_force=wob), keep_states=True)
         out[wob] = (res, phys, sim)
     return out
@@ -356,7 +368,9 @@ def _energy_sim(case, model, damping: bool):
         damping=damping,
         initial_deflection=DEFLECTION,
     )
-    return simulator(case, opts, model=model)
+    # the runs keep the states (the engine is built on first use); the custom starts go
+    # through the single-column rollout (_roll)
+    return simulator(case, opts, model=model, compile_rollout=False)
 
 
 @pytest.fixture(scope="module")
@@ -592,13 +606,24 @@ def lumped_bit_speed(case, wob: float, omega: float, t: np.ndarray, corrected: b
     br = case.bit_rock
     law = (br.a1, br.a2, br.a3, br.a4, br.a5, br.regularisation)
     k, J, m = lumped_parameters(case, wob, corrected)
+    t = np.ascontiguousarray(t, float)
+    return _lumped_solution(k, J, m, law, wob, omega, t.tobytes()).copy()
+
+
+@functools.cache
+def _lumped_solution(k, J, m, law, wob, omega, t_bytes) -> np.ndarray:
+    """The lumped pendulum's bit speed at the times ``t_bytes`` (lumped_bit_speed): solved once
+    per set of lumped parameters (the variants of the FE pendulum that differ only in their
+    basis have the same lumped model)."""
+    t = np.frombuffer(t_bytes)
 
     def rhs(time, y):
         th, w, rop = y
         f_bit, t_bit = bit_rock(rop, w, *law)
         return [w, (k * (omega * time - th) + t_bit) / J, (f_bit + wob) / m]
 
-    rop0 = steady_rop(wob, omega, br.a1, br.a2, br.a3, br.regularisation)
+    a1, a2, a3, _, _, e = law
+    rop0 = steady_rop(wob, omega, a1, a2, a3, e)
     sol = solve_ivp(
         rhs,
         (t[0], t[-1]),
@@ -747,7 +772,8 @@ def test_hook_load_deviation_lifts_the_string(seed, seed_model, steady_runs):
     dw = 10e3
     f_c = STEADY_WOB[0] + dw
     _, phys, sim = steady_runs[STEADY_WOB[0]]
-    res = sim.run(sim.parameters(bit_force=f_c, hook_load_deviation=dw))
+    # the states kept, as in the module's other seed runs: the same engine and kernel
+    res = sim.run(sim.parameters(bit_force=f_c, hook_load_deviation=dw), keep_states=True)
     br = seed.bit_rock
     win = res.time >= res.time[-1] - WINDOW
     wob = -res["force_on_bit"][win].mean()

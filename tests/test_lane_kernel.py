@@ -23,6 +23,7 @@ from drillopt.dynamics.lanekernel import lane_flags, lane_kernel_code
 from drillopt.dynamics.lanes import lane_function
 from drillopt.dynamics.simulation import simulator
 from drillopt.dynamics.system import DynamicsOptions
+from drillopt.io.case import Basis
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model
 
@@ -263,8 +264,10 @@ def test_lane_code_that_does_not_compile_falls_back_to_casadi_code(seed_model, m
     import drillopt.dynamics.engine as engine_module
 
     monkeypatch.setattr(engine_module, "lane_flags", lambda cc: ("-fno-such-flag-drillopt",))
-    case, mdl = seed_model
-    sim = simulator(case, DynamicsOptions(t_end=0.1), model=mdl, compile_rollout=False)
+    # the seed case on a basis of 6 modes: its CasADi code compiles in a fraction of the full
+    # basis' time (the fallback is the same); the setup on the virtual machine (no library)
+    case = seed_model[0].replace(basis=Basis(axial=1, torsional=1, lateral=2, rigid=2))
+    sim = simulator(case, DynamicsOptions(t_end=0.1), compiler=None, compile_rollout=False)
     with caplog.at_level("WARNING"):
         eng = Engine(sim.system, sim.symbolic, sim.setup, 2, 10, ("rop",))
     assert eng.lanes is None and eng.compiled.backend == "compiled"

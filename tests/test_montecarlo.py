@@ -64,8 +64,10 @@ NODE_SERIES = {
 #: an initial deflection of the first lateral mode in both planes puts the collars (clearance
 #: 35.7 mm) into the wall, so that the contact forces are exercised
 CONTACT_OPTIONS = DynamicsOptions(t_end=0.5, initial_deflection=0.03)
-#: batch 3 with 4 deviations: one full batch and one padded batch of one scenario
-CONTACT_DEVIATIONS = (-5e3, 0.0, 4e3, 2e3)
+#: batch 4 with 5 deviations: one full batch and one padded batch of one scenario (batch 4:
+#: the kernel of the Monte Carlo studies below, compiled once for both)
+CONTACT_BATCH = 4
+CONTACT_DEVIATIONS = (-5e3, 0.0, 4e3, 2e3, -1e3)
 #: the scenario compared with simulate(): inside the full batch, non-zero deviation
 CONTACT_INDEX = 2
 #: options of the Monte Carlo studies (1 s runs, 500 steps)
@@ -148,7 +150,7 @@ def mc_study(case, **kw) -> MonteCarloStudy:
 
 @pytest.fixture(scope="module")
 def contact_runner(case):
-    return ScenarioRunner(case, CONTACT_OPTIONS, batch=3)
+    return ScenarioRunner(case, CONTACT_OPTIONS, batch=CONTACT_BATCH)
 
 
 @pytest.fixture(scope="module")
@@ -170,12 +172,12 @@ def test_contact_is_active(contact_batch):
     """The collars touch the wall in every scenario (so the contact forces are compared)."""
     assert (contact_batch.status == STATUS["ok"]).all(), contact_batch.messages
     assert (contact_batch.series["max_contact_force"] > 0).any(axis=1).all()
-    assert contact_batch.series["max_lateral_displacement"].shape == (4, 251)
+    assert contact_batch.series["max_lateral_displacement"].shape == (5, 251)
 
 
 def test_scenario_in_batch_equals_scenario_alone(contact_runner, contact_batch):
     """Each scenario of a full batch (and of the padded one) gives the bits of its deviation run
-    alone (a batch of one real scenario and two padding copies)."""
+    alone (a batch of one real scenario and three padding copies)."""
     assert contact_batch.size == len(CONTACT_DEVIATIONS)
     for k, dev in enumerate(CONTACT_DEVIATIONS):
         alone = contact_runner.run([dev])
@@ -241,7 +243,7 @@ def test_metrics_window_equals_result_metrics(case, contact_batch, contact_resul
     The comparison with the Result holds because this window ends before the last steps, where
     the series differ by an ulp (test_scenario_equals_simulate compares the whole run)."""
     window = (0.1, 0.4)
-    runner = ScenarioRunner(case, CONTACT_OPTIONS, batch=3, window=window)
+    runner = ScenarioRunner(case, CONTACT_OPTIONS, batch=CONTACT_BATCH, window=window)
     k = CONTACT_INDEX
     out = runner.run([CONTACT_DEVIATIONS[k]])
     own = series_metrics(
@@ -273,7 +275,7 @@ def test_metrics_window_equals_result_metrics(case, contact_batch, contact_resul
 def test_save_every_keeps_every_kth_step(case, contact_batch):
     """save_every = 5 keeps steps 0, 5, 10, ... of the same series; the metrics still read every
     step, so they are those of save_every = 1."""
-    runner = ScenarioRunner(case, CONTACT_OPTIONS, batch=3, save_every=5)
+    runner = ScenarioRunner(case, CONTACT_OPTIONS, batch=CONTACT_BATCH, save_every=5)
     out = runner.run(CONTACT_DEVIATIONS)
     assert same(out.time, runner.saved_time())
     assert same(out.time, contact_batch.time[::5])
@@ -554,13 +556,14 @@ def test_scheduler_address_gives_the_same_store(study, serial_store, tmp_path):
 
 
 def test_batch_size_does_not_change_the_numbers(case, study, serial_store, tmp_path):
-    """Batches of 3 (4 batches, the last one of a single realisation) give every realisation's
-    numbers of the batches of 4: the seeds are per realisation, the batch is padded."""
-    other = dataclasses.replace(study, batch=3)
-    path = tmp_path / "batch3.zarr"
+    """One batch of 16 (the 10 realisations and 6 padding copies, on two blocks of 8 lanes)
+    gives every realisation's numbers of the batches of 4: the seeds are per realisation, the
+    batch is padded. (Batch 16: the kernel of the CLI's Monte Carlo runs, compiled anyway.)"""
+    other = dataclasses.replace(study, batch=16)
+    path = tmp_path / "batch16.zarr"
     run_montecarlo(other, path, executor="serial")
     a, b = store_arrays(path), store_arrays(serial_store)
-    assert a["batch_wall_time"].shape == (4,)
+    assert a["batch_wall_time"].shape == (1,)
     differ = [k for k in a if k not in TIMINGS and not same(a[k], b[k])]
     assert differ == []
 
@@ -733,8 +736,9 @@ def test_keyboard_interrupt_then_resume(study, serial_store, tmp_path):
 # ------------------------------------------------------------------------------------------------
 
 #: sigma 60 kN, seed 3: realisation 5 (W_0 - w_0 = -107 kN, much more weight on bit) does not
-#: converge; batches of 3 (3 batches, the last padded)
-FAILING_STUDY = dict(sigma=60e3, samples=8, seed=3, batch=3)
+#: converge; one batch of 16 (the 8 realisations and 8 padding copies: the kernel of the
+#: CLI's Monte Carlo runs, compiled anyway)
+FAILING_STUDY = dict(sigma=60e3, samples=8, seed=3, batch=16)
 
 
 @pytest.fixture(scope="module")

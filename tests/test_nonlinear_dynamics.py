@@ -42,7 +42,13 @@ def _energy_run(seed, dt, nonlinear=True, t_end=8.0):
         initial_twist=2.0,
         initial_deflection=0.03,
     )
-    sim = simulator(case, opts, model=model)
+    # one run per system, so its setup (once per run) stays on CasADi's virtual machine: 12 ms a
+    # call, where compiling the 3.3 MB of the nonlinear forces' setup takes seconds; the run's
+    # engine (the states kept) is compiled, or for the short linear baseline runs on the virtual
+    # machine as well (the compiled kernel gives the virtual machine's bits:
+    # tests/test_dynamics_consistency.py)
+    sim = simulator(case, opts, model=model, compiler=None, compile_rollout=False)
+    sim.compiler = "auto" if nonlinear else None
     p = sim.parameters(rotary_speed=0.0)
     res = sim.run(p, keep_states=True)
     Q, V = res["q"], res["v"]
@@ -85,7 +91,8 @@ def seed_pair(seed):
     case, model = seed
     out = {}
     for nl in (False, True):
-        sim = simulator(case, DynamicsOptions(t_end=2.0, nonlinear=nl), model=model)
+        opts = DynamicsOptions(t_end=2.0, nonlinear=nl)
+        sim = simulator(case, opts, model=model, compile_rollout=False)
         out[nl] = (sim, sim.run(keep_states=True))
     return out
 
@@ -125,10 +132,12 @@ def test_compiled_equals_virtual_machine(seed):
     (tests/test_dynamics_consistency.py)."""
     case, model = seed
     opts = DynamicsOptions(t_end=0.2, nonlinear=True, initial_deflection=0.02, initial_twist=0.5)
-    comp = simulator(case, opts, model=model)
-    vm = simulator(case, opts, model=model, compiler=None)
-    assert comp.rollout.backend == "compiled", comp.rollout.reason
-    assert vm.rollout.backend == "vm"
+    comp = simulator(case, opts, model=model, compile_rollout=False)
+    vm = simulator(case, opts, model=model, compiler=None, compile_rollout=False)
+    # the engines that run below (the states kept)
+    compiled_engine = comp.engine(keep_states=True).compiled
+    assert compiled_engine.backend == "compiled", compiled_engine.reason
+    assert vm.engine(keep_states=True).backend == "vm"
     a = comp.run(keep_states=True)
     b = vm.run(keep_states=True)
     for k in ("q", "v"):

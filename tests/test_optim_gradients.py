@@ -276,21 +276,32 @@ def scenario(case, model):
     sensitivities along the four unit vectors, compiled (the optimiser's derivative; they equal
     the reverse-mode Jacobian to round-off, tests/test_sensitivity.py).
 
-    The quantity Function's generated code is the one :meth:`ScenarioEvaluator.from_study`
-    generates for the short study (same options, window and temperatures).
+    The generated code of both is the one :meth:`ScenarioEvaluator.from_study` generates for
+    the nominal short study (same options, window and temperatures; the sensitivities along
+    its 3 decisions), so that the compiled libraries are shared with the nominal evaluator
+    below: dq/dp comes from two calls of the 3-direction Function, seeds (f_c, U_in, Omega)
+    and then dW (a direction's tangents do not depend on the other seeds).
     """
     opts = short_options()
     rs = reduced_system(case, model.reduced, opts)
     sym = build_functions(rs)
     window = Window(T_A, T_END, opts.dt)
     fun = quantity_function(rs, sym, window, TAU_W, TAU_F)
-    sens = compiled(sensitivity_function(rs, sym, window, TAU_W, TAU_F, directions=4)).function
+    sens = compiled(sensitivity_function(rs, sym, window, TAU_W, TAU_F, directions=3)).function
+    unit = np.eye(N_PARAMETERS)
+
+    def jac(p):
+        """(q, dq/dp (len(QUANTITIES) x 4)) at p = (f_c, U_in, Omega, dW)."""
+        q, d_z = sens(_pad(p), unit[:, :3])
+        _, d_w = sens(_pad(p), unit[:, [3, 3, 3]])
+        return q, np.hstack([np.array(d_z), np.array(d_w)[:, :1]])
+
     return SimpleNamespace(
         rs=rs,
         sym=sym,
         window=window,
         fun=_padded(compiled(fun).function),
-        jac=lambda p: sens(_pad(p), np.eye(N_PARAMETERS)[:, :4]),
+        jac=jac,
     )
 
 

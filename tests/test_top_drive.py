@@ -44,17 +44,23 @@ def test_very_high_gains_reproduce_the_ideal_top_drive(seed):
     """A PI controller whose gains grow tends to the imposed rotation: at k_p = 1e6 N m s/rad
     (2300 times the pipe's impedance) the bit speed is within 1 % of the ideal run's over the
     seed's 20 s (measured 8e-4), and ten times the gains bring it ten times closer (the
-    controlled top's speed error is of order 1 / k_p)."""
+    controlled top's speed error is of order 1 / k_p).
+
+    The gains are the run's parameters (the tuning only gives their defaults), on the soft top
+    drive of the case's rig, whose compiled kernel other tests share; its motor torque (at most
+    11.7 kN m here) stays below the saturation's knee, where the saturation is the identity:
+    the runs are those of an unbounded motor."""
     case, model = seed
     opts = DynamicsOptions(t_end=20.0)
     ideal = simulate(case, opts, model=model)
-    ctl = _controlled(case, tuning="custom", k_p=1.0, k_i=1.0)
-    ctl = dataclasses.replace(ctl, rig=Rig(rated_torque=1e9))  # no saturation
+    ctl = _controlled(case, tuning="soft")
     sim = simulator(ctl, opts, model=model)
+    knee = SATURATION_KNEE * sim.system.top_drive.rated_torque
     w = ideal["bit_speed"]
     err = []
     for k_p in (1e5, 1e6):
         res = sim.run(sim.parameters(k_p=k_p, k_i=10 * k_p))
+        assert np.nanmax(np.abs(res["top_drive_torque"])) < knee  # no saturation
         err.append(np.abs(res["bit_speed"] - w).max() / np.abs(w).max())
     assert err[1] <= 0.01, err
     assert 8 < err[0] / err[1] < 12, err
@@ -64,6 +70,8 @@ def test_very_high_gains_reproduce_the_ideal_top_drive(seed):
 # -- wave reflection at the controlled top ------------------------------------------------------
 ROD_LENGTH, ROD_ELEMENTS, ROD_MODES = 8000.0, 200, 60
 J_ROD, KP_ROD, KI_ROD = 50.0, 200.0, 2e3  # kg m^2, N m s/rad, N m/rad
+#: steps per call of the rod's rollout
+ROD_CHUNK = 300
 
 
 def _rod(attachment: bool):
@@ -161,7 +169,15 @@ def _reflection(attachment: bool, freqs_hz) -> tuple[np.ndarray, np.ndarray]:
     C, K = (np.array(consts[i].full()) for i in (4, 5))
     a0 = np.linalg.solve(rs.reduced.mass + J_ROD * np.outer(b, b), -K @ q0 - C @ v0)
     n_steps = int(round(t_end / dt))
-    X = np.array(sym.rollout(n_steps)(np.concatenate([q0, v0, a0]), 0.0, p, *consts)[0])
+    # chunks of ROD_CHUNK steps, each from the end of the last: the same steps (and bits) as
+    # one rollout of n_steps, whose Function takes 10 s to build (0.6 s for ROD_CHUNK steps)
+    state, chunks = np.concatenate([q0, v0, a0]), []
+    roll = sym.rollout(ROD_CHUNK)
+    for k in range(n_steps // ROD_CHUNK):
+        chunks.append(np.array(roll(state, k * ROD_CHUNK * dt, p, *consts)[0]))
+        state = chunks[-1][:, -1]
+    X = np.hstack(chunks)
+    assert X.shape[1] == n_steps
     theta = rows @ X[: rs.n]
     i = int(round(1000.0 / (x[1] - x[0])))
     theta_x = (theta[i + 1] - theta[i - 1]) / (x[i + 1] - x[i - 1])
