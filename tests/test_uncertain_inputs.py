@@ -1,5 +1,12 @@
 """Uncertain inputs other than the hook load: declarations, laws, where they enter p, and Monte
-Carlo over them (drillopt.uq.inputs, MonteCarloStudy.inputs / design)."""
+Carlo over them (drillopt.uq.inputs, MonteCarloStudy.inputs / design).
+
+The runs here (0.4 s of simulated time) are on CasADi's virtual machine (``compiler=None``,
+``--no-compile``): what is checked is where the inputs go and that two paths give the same
+numbers, not the compiled code, whose bits equal the virtual machine's
+(tests/test_dynamics_consistency.py, tests/test_lane_kernel.py). A run there takes 0.1 to 1 s;
+compiling its kernel took 6 to 12 s (batches of 1 to 16, the states kept: 7.8 MB of C).
+"""
 
 from __future__ import annotations
 
@@ -129,8 +136,8 @@ def test_montecarlo_draws_do_not_depend_on_order_batch_or_workers(case):
     )
     np.testing.assert_array_equal(a.input_values(), b.input_values()[:, ::-1])
     assert a.options.eccentricity_input  # an eccentricity input builds the unbalance term
-    ra = run_montecarlo(a, executor="serial")
-    rb = run_montecarlo(b, executor="processes", workers=2)
+    ra = run_montecarlo(a, executor="serial", compiler=None)
+    rb = run_montecarlo(b, executor="processes", workers=2, compiler=None)
     for name in ("metric_mean_rop_m_per_s", "metric_max_lateral_displacement_m"):
         np.testing.assert_array_equal(ra.group[name][:], rb.group[name][:])
     for j, u in enumerate(ins):
@@ -148,10 +155,10 @@ def test_a_realisation_equals_a_single_run_with_its_values(case):
     )
     st = MonteCarloStudy(case, sigma=5e3, samples=3, seed=1, options=SHORT, batch=2, inputs=ins)
     assert st.single_batches
-    res = run_montecarlo(st, executor="serial")
+    res = run_montecarlo(st, executor="serial", compiler=None)
     from drillopt.dynamics.simulation import simulator
 
-    sim = simulator(case, SHORT, compile_rollout=False)
+    sim = simulator(case, SHORT, compiler=None, compile_rollout=False)
     k = 2
     dev = float(res.hook_load_deviation[k])
     p = sim.parameters(hook_load_deviation=dev)
@@ -169,7 +176,7 @@ def test_design_rows_are_run_as_given(case):
     w0 = case.hook_load.maximum - case.operating_point.bit_force
     rows = ((w0, 0.0), (w0 + 3e3, 0.005), (w0 - 2e3, 0.01))
     st = MonteCarloStudy(case, sigma=0.0, samples=3, options=SHORT, inputs=ins, design=rows)
-    res = run_montecarlo(st, executor="serial")
+    res = run_montecarlo(st, executor="serial", compiler=None)
     np.testing.assert_array_equal(res.hook_load, [r[0] for r in rows])
     np.testing.assert_array_equal(res.group["input_contact_friction"][:], [r[1] for r in rows])
     assert res.hook_load_deviation == pytest.approx([0.0, 3e3, -2e3])
@@ -206,10 +213,10 @@ def test_simulate_with_unbalance_input_equals_the_case_eccentricity(case):
     """With eccentricity_input the unbalance term reads e from p: e = 5 mm in p gives the
     same bits as the case's 5 mm eccentricity."""
     opts = dataclasses.replace(SHORT, eccentricity=5e-3)
-    a = simulate(case, opts)
+    a = simulate(case, opts, compiler=None)
     from drillopt.dynamics.simulation import simulator
 
-    sim = simulator(case, dataclasses.replace(SHORT, eccentricity_input=True))
+    sim = simulator(case, dataclasses.replace(SHORT, eccentricity_input=True), compiler=None)
     p = sim.parameters()
     p[P_INDEX["eccentricity"]] = 5e-3
     b = sim.run(p)
@@ -232,7 +239,7 @@ def test_cli_montecarlo_inputs(tmp_path, capsys):
         '[[uncertain]]\nparameter = "eccentricity"\nsupport = ["0 mm", "4 mm"]\n'
     )
     args = ["montecarlo", "--samples", "3", "--sigma", "5 kN", "--t-end", "0.4"]
-    args += ["--executor", "serial", "--json", "--quiet", "--inputs", str(f)]
+    args += ["--executor", "serial", "--no-compile", "--json", "--quiet", "--inputs", str(f)]
     assert main(args) == 0
     d = json.loads(capsys.readouterr().out)
     assert set(d["inputs"]) == {"formation_strength", "eccentricity"}
@@ -274,7 +281,7 @@ def test_case_file_declares_inputs(tmp_path, capsys):
     f = tmp_path / "case.toml"
     f.write_bytes(tomli_w.dumps(case_to_dict(case)).encode())
     args = ["montecarlo", str(f), "--samples", "2", "--sigma", "5 kN", "--t-end", "0.4"]
-    assert main([*args, "--executor", "serial", "--json", "--quiet"]) == 0
+    assert main([*args, "--executor", "serial", "--no-compile", "--json", "--quiet"]) == 0
     assert set(json.loads(capsys.readouterr().out)["inputs"]) == {
         "contact_friction",
         "formation_strength",
@@ -296,13 +303,15 @@ def test_montecarlo_stresses_metric_equals_run_stresses():
     st = MonteCarloStudy(
         case, sigma=5e3, samples=2, seed=3, options=SHORT, window=(0.2, 0.4), stresses=True
     )
-    res = run_montecarlo(st, executor="serial")
+    res = run_montecarlo(st, executor="serial", compiler=None)
     vm = res.metrics()["max_von_mises_pa"]
-    sim = simulator(case, SHORT)
+    sim = simulator(case, SHORT, compiler=None, compile_rollout=False)
     for k in range(2):
         p = sim.parameters(hook_load_deviation=float(res.hook_load_deviation[k]))
         one = sim.run(p, keep_states=True)
         ref = run_stresses(one, sim.model, window=(0.2, 0.4))
         assert vm[k] == float(ref.max_von_mises.max())
     plain = MonteCarloStudy(case, sigma=5e3, samples=2, seed=3, options=SHORT)
-    assert "max_von_mises_pa" not in run_montecarlo(plain, executor="serial").metrics()
+    assert (
+        "max_von_mises_pa" not in run_montecarlo(plain, executor="serial", compiler=None).metrics()
+    )
