@@ -12,7 +12,13 @@ import pytest
 from drillopt.fe.mesh import DOF, Mesh, build_mesh
 from drillopt.io.case import Material, Section
 from drillopt.io.casefile import load_case
-from drillopt.lateral.fatigue import SNCurve, damage_rate_per_hour, miner_damage, rainflow_cycles
+from drillopt.lateral.fatigue import (
+    SNCurve,
+    damage_rate_per_hour,
+    miner_damage,
+    rainflow_cycles,
+    turning_points,
+)
 from drillopt.lateral.stress import point_stresses, section_stresses, stress_points
 
 STEEL = Material(youngs_modulus=2.1e11, density=7850.0, poisson_ratio=0.3, shear_factor=0.5)
@@ -112,6 +118,40 @@ def test_rainflow_on_the_astm_e1049_example():
     for r, c in zip(ranges, counts, strict=True):
         table[float(r)] += float(c)
     assert dict(table) == {3.0: 0.5, 4.0: 1.5, 6.0: 0.5, 8.0: 1.0, 9.0: 0.5}
+
+
+@pytest.mark.parametrize("kind", ["noise", "plateaus", "rotating bending", "monotone", "short"])
+def test_counting_the_turning_points_gives_the_cycles_of_the_whole_history(kind):
+    """rainflow_cycles counts on turning_points(y): the same ranges, means and counts, in the
+    same order, as the rainflow package on the whole history (its own reversals), for noise,
+    histories with repeated values and flat runs (integers), a rotating bending stress with
+    vibration, a monotone ramp and histories of 1 to 3 samples."""
+    import rainflow
+
+    rng = np.random.default_rng(13)
+    t = np.linspace(0.0, 20.0, 10_001)
+    histories = {
+        "noise": [rng.normal(size=n) for n in (4, 50, 2000)],
+        "plateaus": [np.round(rng.normal(scale=2.0, size=n)) for n in (5, 60, 3000)]
+        + [np.array([0.0, 0.0, 1.0, 1.0, 1.0, -2.0, -2.0, 3.0, 3.0])],
+        "rotating bending": [
+            2e7 * np.sin(2 * np.pi * 2.5 * t) + 3e6 * np.sin(2 * np.pi * 31.0 * t) + 1e8
+        ],
+        "monotone": [np.linspace(-1.0, 1.0, 100), np.linspace(1.0, -1.0, 7)],
+        "short": [np.array([1.0]), np.array([1.0, 2.0]), np.array([2.0, 1.0, 3.0])],
+    }[kind]
+    for y in histories:
+        want = [c[:3] for c in rainflow.extract_cycles(y)]
+        got = list(zip(*rainflow_cycles(y), strict=True))
+        assert len(got) == len(want), (len(got), len(want))
+        for a, b in zip(got, want, strict=True):
+            assert tuple(map(float, a)) == tuple(map(float, b))
+    tp = turning_points(histories[-1])
+    assert tp[0] == histories[-1][0] and tp[-1] == histories[-1][-1]
+    if kind == "rotating bending":
+        # two turning points per period of the 31 Hz vibration over 20 s (and the ends): 1242
+        # of the 10 001 samples, what makes the counting cheaper
+        assert tp.size <= 2 * 31 * 20 + 2
 
 
 @pytest.mark.parametrize("amplitude_mpa", [80.0, 25.0])

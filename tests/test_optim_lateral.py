@@ -166,7 +166,9 @@ def test_study_file_lateral_limits():
         ({"contact_force": {"form": "expectation"}}, "limits.contact_force.form", "cvar"),
         ({"contact_force": {"max": -5}}, "limits.contact_force.max", "N"),
         ({"contact_force": {"scf": 2.0}}, "limits.contact_force.scf", "unknown"),
-        ({"fatigue": {"enabled": True}}, "limits.fatigue", "not differentiable"),
+        ({"fatigue": {"max": "1e-4"}}, "limits.fatigue.max", "1/s"),
+        ({"fatigue": {"scf": 0.5}}, "limits.fatigue.scf", ">= 1"),
+        ({"fatigue": {"form": "expectation"}}, "limits.fatigue.form", "cvar"),
     ],
 )
 def test_study_file_lateral_errors_name_the_field(limits, field, expected):

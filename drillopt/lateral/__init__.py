@@ -29,6 +29,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "damage_rate_per_hour",
             "miner_damage",
             "rainflow_cycles",
+            "turning_points",
         ],
         "diagram": [
             "CampbellDiagram",

@@ -71,8 +71,40 @@ class SNCurve:
         return np.where(s * 1e6 >= self.knee_range_pa, upper, lower)
 
 
+def turning_points(signal: np.ndarray) -> np.ndarray:
+    """The history without the samples inside strictly monotone runs: the same reversals.
+
+    Sample i (not the first nor the last) is dropped when y[i-1] < y[i] < y[i+1] or
+    y[i-1] > y[i] > y[i+1]: between two kept samples the history is then strictly monotone, so
+    the sign changes of its slope, the reversals that rainflow counting reads (ASTM E1049-85
+    section 5.4.4; ``rainflow.reversals``), and their values are those of the whole history.
+    Plateaus are kept as they are. The counting of the shorter history gives the same cycles
+    (tests/test_fatigue.py); it is done in NumPy, where the rainflow package walks the history
+    sample by sample in Python (a 20 s run at 2 ms: 10 000 samples, of which a rotating
+    bending stress has a few hundred turning points).
+
+    Parameters
+    ----------
+    signal : numpy.ndarray
+        (T,) a history.
+
+    Returns
+    -------
+    numpy.ndarray
+        The kept samples, in order (the first and the last always).
+    """
+    y = np.asarray(signal, float).ravel()
+    if y.size < 3:
+        return y.copy()
+    d = np.diff(y)
+    keep = np.ones(y.size, bool)
+    keep[1:-1] = d[:-1] * d[1:] <= 0
+    return y[keep]
+
+
 def rainflow_cycles(signal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ranges, means and counts (1 or 0.5) of the rainflow cycles of a signal (ASTM E1049-85).
+    """Ranges, means and counts (1 or 0.5) of the rainflow cycles of a signal (ASTM E1049-85),
+    counted on its :func:`turning_points`.
 
     Parameters
     ----------
@@ -87,7 +119,7 @@ def rainflow_cycles(signal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     y = np.asarray(signal, float).ravel()
     if not np.all(np.isfinite(y)):
         raise ValueError("signal: got values that are not finite, expected a finite history")
-    cyc = list(rainflow.extract_cycles(y))
+    cyc = list(rainflow.extract_cycles(turning_points(y)))
     if not cyc:
         return np.zeros(0), np.zeros(0), np.zeros(0)
     arr = np.array([c[:3] for c in cyc], float)
@@ -124,4 +156,10 @@ def damage_rate_per_hour(
     return miner_damage(signal, curve, scf) * 3600.0 / duration_s
 
 
-__all__ = ["SNCurve", "damage_rate_per_hour", "miner_damage", "rainflow_cycles"]
+__all__ = [
+    "SNCurve",
+    "damage_rate_per_hour",
+    "miner_damage",
+    "rainflow_cycles",
+    "turning_points",
+]

@@ -30,8 +30,13 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
             "SolveResult",
             "solve_ipopt",
         ],
+        "limitfile": [
+            "PROBABILISTIC_FORMS",
+            "LimitFile",
+        ],
         "limits": [
             "BUCKLING",
+            "FATIGUE",
             "HOLE_CLEANING",
             "LIMIT_KINDS",
             "PUMP",
@@ -54,6 +59,7 @@ __getattr__, __dir__, __all__ = lazy_loader.attach(
         "problem": [
             "Evaluation",
             "ScenarioEvaluator",
+            "fatigue_runner",
             "study_critical_bit_force",
             "study_model",
         ],

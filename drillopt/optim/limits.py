@@ -24,9 +24,13 @@ when they are decisions). The kinds:
   limit's stress-concentration factor ``scf``), with its log-sum-exp version at tau_sigma
   (:mod:`drillopt.optim.lateralq`; docs/optimization.md "Lateral limits").
 
-The fatigue damage rate (rainflow and Miner, :mod:`drillopt.lateral.fatigue`) is not a limit
-kind: it is not differentiable and the scenarios' Functions keep no stress history
-(docs/optimization.md "Lateral limits").
+- ``fatigue``: the largest Miner damage rate along the string over the window (1/s in SI; a
+  file gives it per hour), from rainflow counting of the fibre stress (times ``scf``) on the
+  case's S-N curve (:mod:`drillopt.lateral.fatigue`). Not differentiable and not a quantity of
+  the scenarios' Functions: the evaluator runs each scenario again with its states for it
+  (:class:`~drillopt.uq.scenarios.ScenarioRunner` ``fatigue=True``), and only the
+  derivative-free solver takes it (``differentiable = False``; docs/optimization.md "Lateral
+  limits").
 
 Each kind is registered once by name (:func:`register_limit`); the formulation looks a study's
 limits up once (:func:`limit_kind`) and asks the evaluation for their arrays, which it computes
@@ -42,6 +46,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from drillopt.optim.lateralq import TAU_CONTACT, TAU_STRESS
+from drillopt.optim.limitfile import PROBABILISTIC_FORMS, LimitFile
 from drillopt.optim.registry import Registry
 
 if TYPE_CHECKING:
@@ -73,62 +78,6 @@ class LimitArrays:
 TAU_TORQUE = 5.0
 TAU_POWER = 50.0
 
-#: the risk measures a probabilistic limit may take (a deterministic one is constrained as it is)
-PROBABILISTIC_FORMS: tuple[str, str, str] = ("expectation", "cvar", "chance")
-
-
-@dataclass(frozen=True)
-class LimitFile:
-    """How a limit is written in a study file (its ``[limits.NAME]`` table) and its defaults.
-
-    Attributes
-    ----------
-    text : str
-        The table's description.
-    enabled : bool
-        Imposed unless the file says otherwise.
-    form : str
-        The default risk measure ("deterministic" for a deterministic kind).
-    max : float
-        The default bound, SI.
-    forms : tuple of str
-        The risk measures a file may choose.
-    forms_note : str
-        Why only those, if not all.
-    max_example : str, optional
-        The bound as a quantity with its unit (``"20 MPa"``); None: a plain number.
-    max_dimension : str, optional
-        Its SI unit, with ``max_example``.
-    max_description : str
-        What the bound is.
-    max_upper : float, optional
-        An upper end of the bound (a concentration is below 1), with ``max_note`` saying why.
-    max_note : str
-        See ``max_upper``.
-    smoothing_dimension : str, optional
-        The SI unit of the smooth version's temperature (its default is the kind's
-        ``smoothing``); None: no smoothing field.
-    smoothing_of : str
-        What the temperature smooths.
-    scf : bool
-        The table has a stress-concentration factor ``scf`` (k_t >= 1, default 1).
-    """
-
-    text: str
-    enabled: bool
-    form: str
-    max: float
-    forms: tuple[str, ...] = PROBABILISTIC_FORMS
-    forms_note: str = ""
-    max_example: str | None = None
-    max_dimension: str | None = None
-    max_description: str = "the bound on q"
-    max_upper: float | None = None
-    max_note: str = ""
-    smoothing_dimension: str | None = None
-    smoothing_of: str = ""
-    scf: bool = False
-
 
 @dataclass(frozen=True)
 class LimitKind:
@@ -148,6 +97,8 @@ class LimitKind:
         The default temperature of its smooth version (None: no smoothing).
     file : LimitFile or None
         Its table in a study file and the defaults there.
+    differentiable : bool
+        Its value has a gradient (False: only the derivative-free solver takes it).
     """
 
     name: str
@@ -156,6 +107,7 @@ class LimitKind:
     deterministic: bool = False
     smoothing: float | None = None
     file: LimitFile | None = None
+    differentiable: bool = True
 
     def value(self, ev: Evaluation) -> np.ndarray:
         """(K,) g_k, the value the solvers constrain."""
@@ -324,6 +276,26 @@ class WindowMaximum(LimitKind):
 
     def gradient(self, ev: Evaluation) -> np.ndarray:
         return ev.gradients[f"{self.quantity}_smooth"].copy()
+
+
+@dataclass(frozen=True)
+class FatigueRate(LimitKind):
+    """The largest fatigue damage rate along the string over the window (1/s), from the runs
+    with their states that the evaluator makes for it (module docstring); no gradient."""
+
+    def value(self, ev: Evaluation) -> np.ndarray:
+        if "fatigue_damage_per_hour" not in ev.values:
+            raise ValueError(
+                f"limit {self.name!r}: the evaluation has no fatigue damage rate; expected an "
+                "evaluator built for a study with [limits.fatigue] enabled"
+            )
+        return ev.values["fatigue_damage_per_hour"] / 3600.0
+
+    def gradient(self, ev: Evaluation) -> np.ndarray:
+        raise ValueError(
+            f"limit {self.name!r}: the rainflow damage has no gradient; expected the "
+            "derivative-free solver (solver = 'cobyqa')"
+        )
 
 
 #: the registered limit kinds, by name (:func:`register_limit`)
@@ -520,8 +492,35 @@ VON_MISES = register_limit(
     )
 )
 
+FATIGUE = register_limit(
+    FatigueRate(
+        "fatigue",
+        "largest fatigue damage rate along the string over the window",
+        "1/s",
+        differentiable=False,
+        file=LimitFile(
+            "D / h: the largest Miner damage rate along the string over the window (rainflow "
+            "counting of the fibre stress times scf on the case's [fatigue] S-N curve, "
+            "docs/lateral.md section 7), per hour of the same drilling; a CVaR or chance "
+            "constraint, for the derivative-free solver only. The default bound (a life of "
+            "10 000 rotating hours) is a placeholder: set it from the string's target life.",
+            enabled=False,
+            form="cvar",
+            max=1e-4 / 3600.0,
+            forms=("cvar", "chance"),
+            forms_note=" (a maximum along the string against a bound)",
+            max_example="1e-4 1/h",
+            max_dimension="1/s",
+            max_description="the largest damage rate allowed (1 / the target life)",
+            scf=True,
+        ),
+    )
+)
+
 __all__ = [
     "BUCKLING",
+    "FATIGUE",
+    "FatigueRate",
     "CONTACT_FORCE",
     "VON_MISES",
     "WindowMaximum",

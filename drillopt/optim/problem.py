@@ -43,6 +43,7 @@ from drillopt.optim.lateralq import (
 from drillopt.optim.limits import (
     BUCKLING,
     CONTACT_FORCE,
+    FATIGUE,
     STICK_SLIP,
     TOP_DRIVE_POWER,
     TOP_DRIVE_TORQUE,
@@ -226,6 +227,8 @@ class ScenarioEvaluator:
     pool: ScenarioPool | None = None
     #: the lateral quantities computed (:func:`study_lateral`); None: none
     lateral: LateralSettings | None = None
+    #: the runs with their states for the fatigue limit (:func:`fatigue_runner`); None: none
+    fatigue: object = None
 
     @classmethod
     def from_study(
@@ -281,6 +284,7 @@ class ScenarioEvaluator:
             if nominal
             else (scenario_rule(study))
         )
+        K = rule(float(study.start_point()[0])).weights.size
         pool = fun_c = jac_c = None
         if scheduler is not None or (workers is not None and workers > 1):
             # the workers build and compile the single-scenario Functions; nothing here
@@ -301,7 +305,6 @@ class ScenarioEvaluator:
             # forward sensitivities along the decisions (the chain rule through
             # dW_k(f_c) is in the seeds: see evaluate)
             # mapped over the rule's K scenarios (one call per evaluation)
-            K = rule(float(study.start_point()[0])).weights.size
             fun_c = compiled(fun.map(K), compiler).function
             if derivatives:
                 d = study.n_decisions
@@ -309,6 +312,7 @@ class ScenarioEvaluator:
                 jac_c = compiled(jac.map(K), compiler).function
         crit = study_critical_bit_force(study, model)
         fl1 = fluid_state(case, model.fe.mesh, 1.0)
+        fatigue = fatigue_runner(study, model, K, compiler)
         return cls(
             study=study,
             nominal=nominal,
@@ -324,6 +328,7 @@ class ScenarioEvaluator:
             build_time_s=time.perf_counter() - t0,
             pool=pool,
             lateral=lat,
+            fatigue=fatigue,
         )
 
     def evaluate(self, z: Sequence[float], derivatives: bool = True) -> Evaluation:
@@ -375,11 +380,17 @@ class ScenarioEvaluator:
             q = self.pool.evaluate(P)[0] if self.pool else self.fun(P)
             self.simulations += K
         vals = np.array(q).T  # (K, len(QUANTITIES))
+        values = {n: vals[:, i].copy() for i, n in enumerate(QUANTITIES) if n not in skip}
+        if self.fatigue is not None:
+            # the same scenarios again with their states (the limit's only source)
+            values["fatigue_damage_per_hour"] = self.fatigue.run_vectors(P.T).metrics[
+                "fatigue_damage_per_hour"
+            ]
         u = float(z[1])
         ev = Evaluation(
             z=z,
             scenarios=sc,
-            values={n: vals[:, i].copy() for i, n in enumerate(QUANTITIES) if n not in skip},
+            values=values,
             gradients=grads if derivatives else None,
             critical_bit_force=self.crit(u),
             critical_bit_force_grad=self.crit.derivative(u),
@@ -398,9 +409,42 @@ class ScenarioEvaluator:
         return ev
 
 
+def fatigue_runner(study: Study, model: Model, batch: int, compiler: str | None = "auto"):
+    """The runs of a study's scenarios with their states for its ``fatigue`` limit (None when
+    it has none enabled): a :class:`~drillopt.uq.scenarios.ScenarioRunner` of the study's case
+    and options over its window, ``batch`` scenarios per call, the limit's stress-concentration
+    factor (1 unless given), counting the fatigue. A run that does not converge goes on, as the
+    scenarios' Functions do (their iterations are capped, not stopped).
+
+    The damage rates are those of ``drillopt simulate --stresses`` of each scenario's run
+    (tests/test_optim_fatigue.py). The quantity Functions and these runs are two rollouts of
+    the same scenario: equal to round-off, which an impacting, chaotic run can amplify over a
+    long window (docs/optimization.md "Lateral limits").
+    """
+    on = {lim.name: lim for lim in study.enabled_limits()}
+    lim = on.get(FATIGUE.name)
+    if lim is None:
+        return None
+    from drillopt.uq.scenarios import ScenarioRunner
+
+    runner = ScenarioRunner(
+        study.case,
+        study.dynamics_options(),
+        batch=batch,
+        compiler=compiler,
+        model=model,
+        window=study.window,
+        fatigue=True,
+        scf=float(lim.scf or 1.0),
+    )
+    runner.sim.stop_on_nonconvergence = False
+    return runner
+
+
 __all__ = [
     "Evaluation",
     "ScenarioEvaluator",
+    "fatigue_runner",
     "study_critical_bit_force",
     "study_lateral",
     "study_temperatures",

@@ -285,8 +285,10 @@ def with_inputs(base: ScenarioSet, inputs: Sequence, rule: str, n: int, seed: in
     if not inputs:
         return base
     if rule == "sample":
-        cols = [np.asarray(u.law.quantile(input_uniforms(seed, n, u.spawn_key())), float)
-                for u in inputs]
+        cols = [
+            np.asarray(u.law.quantile(input_uniforms(seed, n, u.spawn_key())), float)
+            for u in inputs
+        ]
         return dataclasses.replace(base, values=np.column_stack(cols))
     if len(inputs) > MAX_GAUSS_INPUTS:
         raise ValueError(
@@ -294,8 +296,7 @@ def with_inputs(base: ScenarioSet, inputs: Sequence, rule: str, n: int, seed: in
             f"{MAX_GAUSS_INPUTS} (use the 'sample' rule)"
         )
     rules = [u.law.gauss(n) for u in inputs]  # (nodes, weights) of each input
-    grids = np.meshgrid(np.arange(base.weights.size), *[np.arange(n)] * len(inputs),
-                        indexing="ij")
+    grids = np.meshgrid(np.arange(base.weights.size), *[np.arange(n)] * len(inputs), indexing="ij")
     idx = [g.ravel() for g in grids]
     w_in = np.prod([rules[j][1][idx[j + 1]] for j in range(len(inputs))], axis=0)
     i0 = idx[0]

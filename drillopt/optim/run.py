@@ -26,12 +26,15 @@ from drillopt.optim.formulation import Formulation
 from drillopt.optim.ipopt import SolveResult, solve_ipopt
 from drillopt.optim.limits import (
     BUCKLING,
+    FATIGUE,
     HOLE_CLEANING,
     PUMP,
     STICK_SLIP,
     TOP_DRIVE_POWER,
     TOP_DRIVE_TORQUE,
+    VON_MISES,
     cuttings_concentration,
+    limit_kind,
 )
 from drillopt.optim.problem import ScenarioEvaluator, study_critical_bit_force, study_model
 from drillopt.optim.risk import EXPECTATION
@@ -144,6 +147,14 @@ def optimize(
     """
     if solver not in SOLVERS:
         raise ValueError(f"solver: got {solver!r}, expected one of {SOLVERS}")
+    if solver != "cobyqa":
+        on = study.enabled_limits()
+        rough = [lim.name for lim in on if not limit_kind(lim.name).differentiable]
+        if rough:
+            raise ValueError(
+                f"solver: got {solver!r}, expected 'cobyqa' (derivative-free): the limits "
+                f"{', '.join(f'[limits.{n}]' for n in rough)} have no gradient"
+            )
     if evaluator is None:
         evaluator = ScenarioEvaluator.from_study(
             study,
@@ -357,9 +368,11 @@ def out_of_sample(
         hole-cleaning and pump margins, the largest top-drive torque and power and the
         probability that they exceed their limits' bounds times the rig's ratings, the mean
         MSE, the largest contact force and the probability that it exceeds the
-        ``contact_force`` limit's bound, and the samples. The von Mises stress is not checked
-        out of sample: the Monte Carlo runs keep no states (docs/optimization.md "Lateral
-        limits").
+        ``contact_force`` limit's bound, and the samples. With a ``von_mises`` or ``fatigue``
+        limit enabled, the runs keep their states for the largest von Mises stress
+        (``max_von_mises_pa``, ``p_von_mises``, times the limit's factor) and, with
+        ``fatigue``, the largest damage rate along the string (``mean_`` and
+        ``max_fatigue_damage_per_hour``, ``p_fatigue`` against the bound, the hot spots).
     """
     from drillopt.uq.montecarlo import MonteCarloStudy, run_montecarlo
 
@@ -369,8 +382,16 @@ def out_of_sample(
     f_c, u, omega = (float(x) for x in z[:3])
     sigma = study.sigma_at(f_c)
     gains_free = study.n_decisions > 3
+    on = {lim.name: lim for lim in study.enabled_limits()}
+    vm_lim, fat_lim = on.get(VON_MISES.name), on.get(FATIGUE.name)
+    case = case_with_gains(study, z)
+    # the stresses at the fatigue limit's factor (a rate is not proportional to it), else at
+    # the von Mises limit's; the von Mises stress is proportional to the factor
+    scf = float((fat_lim or vm_lim).scf or 1.0) if (fat_lim or vm_lim) else 1.0
+    if fat_lim or vm_lim:
+        case = dataclasses.replace(case, fatigue=dataclasses.replace(case.fatigue, scf=scf))
     mc = MonteCarloStudy(
-        case_with_gains(study, z),
+        case,
         sigma=sigma,
         samples=n,
         seed=sd,
@@ -381,6 +402,8 @@ def out_of_sample(
         inlet_velocity=u,
         window=study.window,
         inputs=study.inputs,  # fresh draws of the other uncertain inputs too
+        stresses=vm_lim is not None or fat_lim is not None,
+        fatigue=fat_lim is not None,
     )
     t0 = time.perf_counter()
     res = run_montecarlo(mc, None, executor=executor, workers=workers, compiler=compiler)
@@ -394,6 +417,19 @@ def out_of_sample(
     mse = met["mean_mse_pa"][ok]
     contact = met["max_contact_force_n"][ok]
     rig = study.case.rig
+    lateral = {}
+    if vm_lim is not None:
+        vm = met["max_von_mises_pa"][ok] * float(vm_lim.scf or 1.0) / scf
+        lateral["max_von_mises_pa"] = float(vm.max())
+        lateral["p_von_mises"] = float(np.mean(vm > vm_lim.max))
+    if fat_lim is not None:
+        dmg = met["fatigue_damage_per_hour"][ok]
+        lateral["mean_fatigue_damage_per_hour"] = float(dmg.mean())
+        lateral["max_fatigue_damage_per_hour"] = float(dmg.max())
+        lateral["p_fatigue"] = float(np.mean(dmg / 3600.0 > fat_lim.max))
+        spots = met["fatigue_hot_spot_x_m"][ok]
+        lateral["fatigue_hot_spot_x_m"] = float(spots[int(np.argmax(dmg))])
+        lateral["fatigue_damage_samples_per_hour"] = dmg.tolist()
     from drillopt.fe.fluid import fluid_state
 
     model = study_model(study)
@@ -439,6 +475,7 @@ def out_of_sample(
         "mean_mse_pa": float(mse.mean()),
         "max_contact_force_n": float(contact.max()),
         "p_contact_force": _p_over(study, "contact_force", contact),
+        **lateral,
         "rop_samples_m_per_s": rop.tolist(),
         "severity_samples": sev.tolist(),
         "wob_max_samples_n": wob.tolist(),

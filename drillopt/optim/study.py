@@ -258,8 +258,8 @@ class Limit:
         solvers: of the bit speed (rad/s) for stick-slip, of the weight-on-bit (N) for buckling;
         None for the other limits. Reports always show the exact quantity.
     scf : float or None
-        The stress-concentration factor k_t >= 1 of the ``von_mises`` limit (1: the plain
-        tube); None for the other limits.
+        The stress-concentration factor k_t >= 1 of the ``von_mises`` and ``fatigue`` limits
+        (1: the plain tube); None for the other limits.
     """
 
     name: str

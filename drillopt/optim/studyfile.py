@@ -124,18 +124,6 @@ def _critical(case: Case, u_max: float) -> CriticalBitForce:
 
 def _limits(ck: Checker, top: Mapping[str, Any]) -> tuple[Limit, ...] | None:
     raw = top.get("limits", {})
-    if isinstance(raw, Mapping) and "fatigue" in raw:
-        # issue 13 item 6: the damage rate is not a limit kind (docs/optimization.md)
-        ck.add(
-            "limits.fatigue",
-            show(raw["fatigue"]),
-            "no [limits.fatigue] table: the fatigue damage rate (rainflow and Miner) is not "
-            "differentiable and the scenarios keep no stress history, so no solver constrains "
-            "it; bound the von Mises stress ([limits.von_mises]) instead and check the damage "
-            "rate of the optimum with `drillopt simulate --stresses` "
-            '(docs/optimization.md "Lateral limits")',
-        )
-        raw = {k: v for k, v in raw.items() if k != "fatigue"}
     table = ck.table(raw, "limits", _T("limits").keys)
     if table is None:
         return None

@@ -133,6 +133,7 @@ def run_montecarlo(
         compiler,
         study.inputs,
         study.stresses,
+        study.fatigue,
     )
     n_done = int(np.count_nonzero(status >= 0))
     state = {"done": n_done}

@@ -89,11 +89,10 @@ class MonteCarloResult:
 
     def metrics(self) -> dict[str, np.ndarray]:
         """name -> (N,) per-realisation metrics (:data:`~drillopt.uq.scenarios.METRICS`, and
-        ``max_von_mises_pa`` when the study computed the stresses)."""
-        names = (
-            *METRICS,
-            *(("max_von_mises_pa",) if "metric_max_von_mises_pa" in self.group else ()),
-        )
+        ``max_von_mises_pa`` when the study computed the stresses, ``fatigue_damage_per_hour``
+        and ``fatigue_hot_spot_x_m`` when it counted the fatigue)."""
+        lateral = ("max_von_mises_pa", "fatigue_damage_per_hour", "fatigue_hot_spot_x_m")
+        names = (*METRICS, *(n for n in lateral if f"metric_{n}" in self.group))
         return {name: np.asarray(self.group[f"metric_{name}"][:]) for name in names}
 
     def statistics(

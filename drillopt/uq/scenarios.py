@@ -144,6 +144,14 @@ class ScenarioRunner:
         Also the metric ``max_von_mises_pa``: the largest von Mises stress along the string over
         the window (:func:`drillopt.lateral.stress.modal_stresses` on every step's modal
         coordinates, the case's stress-concentration factor; no fatigue counting).
+    fatigue : bool
+        Also (implies ``stresses``) the metrics ``fatigue_damage_per_hour`` and
+        ``fatigue_hot_spot_x_m``: the largest Miner damage rate along the string over the window
+        (rainflow counting of the fibre stress, the case's S-N curve and factor:
+        :func:`drillopt.lateral.stress.modal_stresses`) and where it is.
+    scf : float, optional
+        The stress-concentration factor k_t >= 1 of those stresses (default: the case's
+        ``[fatigue] scf``).
     """
 
     def __init__(
@@ -157,9 +165,19 @@ class ScenarioRunner:
         save_every: int = 1,
         window: tuple[float, float] | None = None,
         stresses: bool = False,
+        fatigue: bool = False,
+        scf: float | None = None,
     ) -> None:
         self.batch = _check_positive_int("batch", batch)
-        self.stresses = bool(stresses)
+        for name, flag in (("stresses", stresses), ("fatigue", fatigue)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise ValueError(f"{name}: got {flag!r}, expected True or False")
+        self.fatigue = bool(fatigue)
+        finite = isinstance(scf, (int, float)) and np.isfinite(scf)
+        if scf is not None and not (finite and scf >= 1):
+            raise ValueError(f"scf: got {scf!r}, expected a stress-concentration factor >= 1")
+        self.scf = None if scf is None else float(scf)
+        self.stresses = bool(stresses) or self.fatigue
         self.save_every = _check_positive_int("save_every", save_every)
         t0 = time.perf_counter()
         self.sim: Simulator = simulator(
@@ -246,8 +264,11 @@ class ScenarioRunner:
             )
             for i in range(0, dev.size, self.batch)
         ]
-        if len(parts) == 1:
-            return parts[0]
+        return parts[0] if len(parts) == 1 else self._joined(dev, parts)
+
+    @staticmethod
+    def _joined(dev: np.ndarray, parts: list[ScenarioBatch]) -> ScenarioBatch:
+        """The batches ``parts`` of the scenarios ``dev`` as one ScenarioBatch."""
         return ScenarioBatch(
             deviations=dev,
             hook_load=np.concatenate([b.hook_load for b in parts]),
@@ -267,7 +288,6 @@ class ScenarioRunner:
         """One batch; ``offset`` is the index of its first scenario in the caller's list."""
         t_wall = time.perf_counter()
         sim, rs = self.sim, self.sim.system
-        h = rs.options.dt
         # every scenario's setpoint is checked (hook load >= 0) before any work
         P = np.stack([sim.parameters(bit_force, rotary_speed, inlet_velocity, d) for d in dev])
         if inputs:
@@ -286,6 +306,44 @@ class ScenarioRunner:
             j = names.index("model_matrices")
             ref = NumpyReference(rs, P[0])
             matrices = realisation_matrices(values[0, j], inputs[j].deltas, ref.M, ref.C, ref.K)
+        return self._run_rows(P, matrices, offset, t_wall)
+
+    def run_vectors(self, P: np.ndarray) -> ScenarioBatch:
+        """Run scenarios given as whole parameter vectors (cut into batches).
+
+        Parameters
+        ----------
+        P : numpy.ndarray
+            (scenarios, N_PARAMETERS) rows p in the order of
+            :data:`drillopt.dynamics.system.PARAMETERS` (the setpoint, the top drive's gains,
+            the hook-load deviation and the model parameters), as the optimiser builds them;
+            the entries :data:`~drillopt.dynamics.system.SHARED_ENTRIES` must be the same in
+            every row of a batch (the engine says which differ).
+
+        Returns
+        -------
+        ScenarioBatch
+            As :meth:`run`; the deviations are the rows' entry ``hook_load_deviation``.
+        """
+        from drillopt.dynamics.system import N_PARAMETERS
+
+        P = np.asarray(P, float)
+        if P.ndim != 2 or P.shape[1] != N_PARAMETERS or P.shape[0] == 0:
+            raise ValueError(
+                f"P: got shape {P.shape}, expected (scenarios, {N_PARAMETERS}): one parameter "
+                "vector per row"
+            )
+        parts = [
+            self._run_rows(P[i : i + self.batch], None, i, time.perf_counter())
+            for i in range(0, P.shape[0], self.batch)
+        ]
+        return parts[0] if len(parts) == 1 else self._joined(P[:, 3].copy(), parts)
+
+    def _run_rows(self, P, matrices, offset, t_wall) -> ScenarioBatch:
+        """The rows P (one batch at most) on the engine; ``offset`` as in :meth:`_run_batch`."""
+        sim, rs = self.sim, self.sim.system
+        h = rs.options.dt
+        dev = P[:, 3]
         run = self.engine.run(
             P,
             matrices=matrices,
@@ -308,7 +366,7 @@ class ScenarioRunner:
             )
         metrics = {name: run.metrics[name].astype(float) for name in METRICS}
         if self.stresses:
-            metrics["max_von_mises_pa"] = self._max_von_mises(run, P)
+            metrics.update(self._lateral_metrics(run, P))
         run.series.pop("state", None)  # the states stay here
         return ScenarioBatch(
             deviations=dev.copy(),
@@ -323,14 +381,18 @@ class ScenarioRunner:
             messages=messages,
         )
 
-    def _max_von_mises(self, run, P: np.ndarray) -> np.ndarray:
-        """The largest von Mises stress (Pa) of each column over the window; NaN if it failed."""
+    def _lateral_metrics(self, run, P: np.ndarray) -> dict[str, np.ndarray]:
+        """Each column's largest von Mises stress (Pa) over the window and, with ``fatigue``,
+        its largest damage rate (1/h) and where it is (m); NaN where the run failed."""
         from drillopt.lateral.stress import modal_stresses
 
         states = run.series["state"]
         n = self.sim.system.n
         t = np.arange(states.shape[1]) * self.save_every * self.sim.system.options.dt
-        out = np.full(states.shape[0], np.nan)
+        names = ("max_von_mises_pa",) + (
+            ("fatigue_damage_per_hour", "fatigue_hot_spot_x_m") if self.fatigue else ()
+        )
+        out = {name: np.full(states.shape[0], np.nan) for name in names}
         for c in range(states.shape[0]):
             if run.status[c] != 0:
                 continue
@@ -341,9 +403,14 @@ class ScenarioRunner:
                 float(P[c, 0]),
                 float(P[c, 1]),
                 self.window,
-                fatigue=False,
+                scf=self.scf,
+                fatigue=self.fatigue,
             )
-            out[c] = float(st.max_von_mises.max())
+            out["max_von_mises_pa"][c] = float(st.max_von_mises.max())
+            if self.fatigue:
+                j = int(np.argmax(st.damage_per_hour))
+                out["fatigue_damage_per_hour"][c] = float(st.damage_per_hour[j])
+                out["fatigue_hot_spot_x_m"][c] = float(st.x[j])
         return out
 
 

@@ -207,6 +207,9 @@ def create_arrays(group, study: MonteCarloStudy) -> None:
         arr(f"metric_{name}", (N,), (B,), "f8", np.nan, ("realisation",))
     if study.stresses:
         arr("metric_max_von_mises_pa", (N,), (B,), "f8", np.nan, ("realisation",), "Pa")
+    if study.fatigue:
+        arr("metric_fatigue_damage_per_hour", (N,), (B,), "f8", np.nan, ("realisation",), "1/h")
+        arr("metric_fatigue_hot_spot_x_m", (N,), (B,), "f8", np.nan, ("realisation",), "m")
     nb = study.n_batches
     arr("batch_wall_time", (nb,), (nb,), "f8", np.nan, ("batch",), "s")
 
@@ -220,6 +223,9 @@ def write_batch(group, study: MonteCarloStudy, b: int, out: ScenarioBatch) -> No
         group[f"metric_{name}"][sl] = out.metrics[name]
     if study.stresses:
         group["metric_max_von_mises_pa"][sl] = out.metrics["max_von_mises_pa"]
+    if study.fatigue:
+        for name in ("fatigue_damage_per_hour", "fatigue_hot_spot_x_m"):
+            group[f"metric_{name}"][sl] = out.metrics[name]
     group["failure_time"][sl] = out.failure_time
     wall = group["batch_wall_time"]
     wall[b] = out.wall_time_s

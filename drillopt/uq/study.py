@@ -94,6 +94,11 @@ class MonteCarloStudy:
     stresses : bool
         Also each realisation's largest von Mises stress along the string
         (``metric_max_von_mises_pa``; the runs keep their states for it: slower).
+    fatigue : bool
+        Also (implies ``stresses``) each realisation's largest fatigue damage rate along the
+        string over the window and where it is (``metric_fatigue_damage_per_hour``,
+        ``metric_fatigue_hot_spot_x_m``; rainflow counting and Miner's rule on the case's S-N
+        curve: about 0.5-1 s more per realisation).
     design : tuple of tuples, optional
         Explicit realisations instead of random draws (a sensitivity design): row k is
         (W_0, value of each input) in SI; ``samples`` must be its number of rows. The seed is
@@ -114,8 +119,15 @@ class MonteCarloStudy:
     inputs: tuple[UncertainInput, ...] = ()
     design: tuple[tuple[float, ...], ...] | None = None
     stresses: bool = False
+    fatigue: bool = False
 
     def __post_init__(self) -> None:
+        for name in ("stresses", "fatigue"):
+            flag = getattr(self, name)
+            if not isinstance(flag, (bool, np.bool_)):
+                raise ValueError(f"{name}: got {flag!r}, expected True or False")
+        if self.fatigue and not self.stresses:
+            object.__setattr__(self, "stresses", True)
         for name in ("samples", "batch", "save_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
@@ -253,6 +265,8 @@ class MonteCarloStudy:
             "inputs": [u.to_dict() for u in self.inputs],
             "design": None if self.design is None else [list(r) for r in self.design],
             "stresses": bool(self.stresses),
+            # only when asked: the keys (and stores) of the studies without it are unchanged
+            **({"fatigue": True} if self.fatigue else {}),
         }
 
     @classmethod
@@ -272,6 +286,7 @@ class MonteCarloStudy:
             inputs=tuple(UncertainInput.from_dict(u) for u in spec.get("inputs", [])),
             design=None if spec.get("design") is None else tuple(map(tuple, spec["design"])),
             stresses=bool(spec.get("stresses", False)),
+            fatigue=bool(spec.get("fatigue", False)),
         )
 
     def key(self) -> str:

@@ -32,6 +32,7 @@ class Runtime:
     compiler: str | None
     inputs: tuple[UncertainInput, ...] = ()
     stresses: bool = False
+    fatigue: bool = False
 
 
 RUNNERS: dict[str, ScenarioRunner] = {}
@@ -50,6 +51,7 @@ def runner(rt: Runtime) -> ScenarioRunner:
             save_every=rt.save_every,
             window=rt.window,
             stresses=rt.stresses,
+            fatigue=rt.fatigue,
         )
     return RUNNERS[rt.key]
 
