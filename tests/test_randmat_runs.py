@@ -1,5 +1,13 @@
 """Random matrices in runs (the ``model_matrices`` input): the realisations' matrices, the
-kernel with a run's own matrices against the NumPy reference, and Monte Carlo over them."""
+kernel with a run's own matrices against the NumPy reference, and Monte Carlo over them.
+
+One kernel is compiled: the states-kept batch of one with the dense constants, against the NumPy
+reference (the compiled path of a run's own matrices). The other runs (0.4 s of simulated time)
+check that two paths give the same numbers (the dense and sparse constants, 1 or 2 workers) and
+are on CasADi's virtual machine, whose bits the compiled kernels equal
+(tests/test_dynamics_consistency.py, tests/test_lane_kernel.py): 0.1 s a run there, against
+about 14 s of compiling each of the two kernels they needed.
+"""
 
 from __future__ import annotations
 
@@ -25,7 +33,7 @@ def case():
 
 @pytest.fixture(scope="module")
 def sim(case):
-    return simulator(case, OPTS)
+    return simulator(case, OPTS, compile_rollout=False)
 
 
 @pytest.fixture(scope="module")
@@ -111,14 +119,14 @@ def test_kernel_with_own_matrices_against_numpy(sim, nominal):
 
 def test_dense_and_sparse_kernels_agree_bit_for_bit(case):
     """The dense constants of random_matrices add explicit zeros only: the same bits."""
-    a = simulator(case, DynamicsOptions(t_end=0.4)).run().dataset["rop"].values
-    b = simulator(case, OPTS).run().dataset["rop"].values
+    a = simulator(case, DynamicsOptions(t_end=0.4), compiler=None).run().dataset["rop"].values
+    b = simulator(case, OPTS, compiler=None).run().dataset["rop"].values
     np.testing.assert_array_equal(a, b)
 
 
 def test_own_matrices_need_the_dense_system(case, nominal):
     p, M, C, K = nominal
-    eng = simulator(case, DynamicsOptions(t_end=0.4)).engine(False)
+    eng = simulator(case, DynamicsOptions(t_end=0.4), compiler=None).engine(False)
     with pytest.raises(ValueError, match="options.random_matrices = True"):
         eng.run(p[None, :], matrices=(M, C, K))
 
@@ -130,12 +138,14 @@ def test_montecarlo_over_random_matrices(case):
     opts = DynamicsOptions(dt=2e-3, t_end=0.4)
     a = MonteCarloStudy(case, sigma=5e3, samples=4, seed=2, options=opts, inputs=ins)
     assert a.options.random_matrices and a.single_batches
-    ra = run_montecarlo(a, executor="serial")
-    rb = run_montecarlo(a, executor="processes", workers=2)
+    ra = run_montecarlo(a, executor="serial", compiler=None)
+    rb = run_montecarlo(a, executor="processes", workers=2, compiler=None)
     m = "metric_mean_rop_m_per_s"
     np.testing.assert_array_equal(ra.group[m][:], rb.group[m][:])
     np.testing.assert_array_equal(ra.group["input_model_matrices"][:], a.input_values()[:, 0])
     plain = run_montecarlo(
-        MonteCarloStudy(case, sigma=5e3, samples=4, seed=2, options=opts), executor="serial"
+        MonteCarloStudy(case, sigma=5e3, samples=4, seed=2, options=opts),
+        executor="serial",
+        compiler=None,
     )
     assert not np.allclose(ra.group[m][:], plain.group[m][:], rtol=1e-9)
