@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pytest
 
+from drillopt.dynamics.compile import find_compiler
+
 
 def _test_cache() -> Path:
     user = str(os.getuid()) if hasattr(os, "getuid") else "user"
@@ -49,6 +51,34 @@ def private_codegen_cache(session_codegen_cache):
         mp.setenv("DRILLOPT_CACHE_DIR", str(session_codegen_cache))
         mp.delenv("DRILLOPT_NO_COMPILE", raising=False)
         yield session_codegen_cache
+
+
+#: The machine's C compiler, found before any test sets DRILLOPT_NO_COMPILE (None without one,
+#: or when the session runs with DRILLOPT_NO_COMPILE set)
+MACHINE_COMPILER = find_compiler()
+
+
+@pytest.fixture(scope="module")
+def virtual_machine(session_codegen_cache):
+    """CasADi's virtual machine for one module: ``DRILLOPT_NO_COMPILE=1``, which worker
+    processes and CLI subprocesses inherit. For the modules that check plumbing (batches,
+    workers, stores, resuming, the command line) on short runs, not the compiled code: its bits
+    are the virtual machine's (tests/test_dynamics_consistency.py, tests/test_lane_kernel.py),
+    and a run of 0.4 to 1 s there takes 0.1 to 1 s, where compiling its kernel takes 4 to 14 s.
+    A test of such a module that compiles all the same passes ``compiler=machine_compiler``.
+    Use with ``pytestmark = pytest.mark.usefixtures("virtual_machine")``."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("DRILLOPT_NO_COMPILE", "1")
+        yield session_codegen_cache
+
+
+@pytest.fixture(scope="session")
+def machine_compiler():
+    """The machine's C compiler (:data:`MACHINE_COMPILER`), for a compiled run in a module on
+    the virtual machine; the test is skipped without one."""
+    if MACHINE_COMPILER is None:
+        pytest.skip("no C compiler")
+    return MACHINE_COMPILER
 
 
 #: The modules that take longest from an empty code cache, longest first (measured on 2 cores:

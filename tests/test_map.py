@@ -49,8 +49,10 @@ WOB, RPM = "80 kN:100 kN:2", "60:120:3"
 SIGMA, SAMPLES, SEED = 5e3, 2, 3
 PNG = b"\x89PNG\r\n\x1a\n"
 
-#: a private code-generation cache for this module (tests/conftest.py)
-pytestmark = pytest.mark.usefixtures("private_codegen_cache")
+#: CasADi's virtual machine for this module (tests/conftest.py): it checks how maps are made
+#: from runs, not the compiled kernels (whose bits equal the virtual machine's); 25 s of
+#: compiling (six kernels) saved
+pytestmark = pytest.mark.usefixtures("virtual_machine")
 
 
 def same(a, b) -> bool:
