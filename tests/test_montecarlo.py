@@ -14,6 +14,12 @@
 
 Comparisons are exact (``np.array_equal``, NaN-aware, same dtype): the numbers of a realisation
 are fixed by the study seed and its index, so nothing but the wall times may differ.
+
+The runs are on CasADi's virtual machine (tests/conftest.py, ``virtual_machine``): the module
+checks batches, executors, stores and the command line, not the compiled kernels, whose bits
+equal the virtual machine's (tests/test_dynamics_consistency.py, tests/test_lane_kernel.py).
+The failing scenarios' runner is compiled (its failures against simulate() on the virtual
+machine, section 2: the compiled kernel stops a column where the virtual machine does).
 """
 
 from __future__ import annotations
@@ -64,8 +70,7 @@ NODE_SERIES = {
 #: an initial deflection of the first lateral mode in both planes puts the collars (clearance
 #: 35.7 mm) into the wall, so that the contact forces are exercised
 CONTACT_OPTIONS = DynamicsOptions(t_end=0.5, initial_deflection=0.03)
-#: batch 4 with 5 deviations: one full batch and one padded batch of one scenario (batch 4:
-#: the kernel of the Monte Carlo studies below, compiled once for both)
+#: batch 4 with 5 deviations: one full batch and one padded batch of one scenario
 CONTACT_BATCH = 4
 CONTACT_DEVIATIONS = (-5e3, 0.0, 4e3, 2e3, -1e3)
 #: the scenario compared with simulate(): inside the full batch, non-zero deviation
@@ -76,8 +81,8 @@ MC_OPTIONS = DynamicsOptions(t_end=1.0)
 TIMINGS = ("batch_wall_time",)
 
 
-#: a private code-generation cache for this module (tests/conftest.py)
-pytestmark = pytest.mark.usefixtures("private_codegen_cache")
+#: CasADi's virtual machine for this module, but for the failing scenarios' runner
+pytestmark = pytest.mark.usefixtures("virtual_machine")
 
 
 @pytest.fixture(scope="module")
@@ -320,8 +325,10 @@ FAIL_CHUNK = 128
 
 
 @pytest.fixture(scope="module")
-def failure_runner(case):
-    return ScenarioRunner(case, FAIL_OPTIONS, batch=4, chunk=FAIL_CHUNK)
+def failure_runner(case, machine_compiler):
+    """Compiled: the failures of the compiled kernel (the others in this module are on the
+    virtual machine)."""
+    return ScenarioRunner(case, FAIL_OPTIONS, batch=4, chunk=FAIL_CHUNK, compiler=machine_compiler)
 
 
 @pytest.fixture(scope="module")
@@ -558,7 +565,7 @@ def test_scheduler_address_gives_the_same_store(study, serial_store, tmp_path):
 def test_batch_size_does_not_change_the_numbers(case, study, serial_store, tmp_path):
     """One batch of 16 (the 10 realisations and 6 padding copies, on two blocks of 8 lanes)
     gives every realisation's numbers of the batches of 4: the seeds are per realisation, the
-    batch is padded. (Batch 16: the kernel of the CLI's Monte Carlo runs, compiled anyway.)"""
+    batch is padded."""
     other = dataclasses.replace(study, batch=16)
     path = tmp_path / "batch16.zarr"
     run_montecarlo(other, path, executor="serial")
@@ -602,7 +609,7 @@ def test_resume_after_max_batches(study, serial_store, tmp_path):
     assert same(store_arrays(path)["batch_wall_time"], final["batch_wall_time"])
 
 
-#: the study of the kill test: 20 batches of 4, 1 s runs (about 0.08 s a batch serially)
+#: the study of the kill test: 20 batches of 4, 1 s runs (about 0.15 s a batch serially)
 KILL_ARGS = [
     "montecarlo",
     "--samples",
@@ -736,8 +743,7 @@ def test_keyboard_interrupt_then_resume(study, serial_store, tmp_path):
 # ------------------------------------------------------------------------------------------------
 
 #: sigma 60 kN, seed 3: realisation 5 (W_0 - w_0 = -107 kN, much more weight on bit) does not
-#: converge; one batch of 16 (the 8 realisations and 8 padding copies: the kernel of the
-#: CLI's Monte Carlo runs, compiled anyway)
+#: converge; one batch of 16 (the 8 realisations and 8 padding copies)
 FAILING_STUDY = dict(sigma=60e3, samples=8, seed=3, batch=16)
 
 
