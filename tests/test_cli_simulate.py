@@ -307,11 +307,13 @@ def test_cli_progress_line_ended_on_ctrl_c(capsys, monkeypatch):
 
 def test_top_drive_option_and_json(capsys):
     """``--top-drive soft``: the controlled top drive's tuning, the MSE and the top drive's
-    maxima in the report; the ideal one's report says so (docs/model.md section 11)."""
-    soft = _json(capsys, [*SHORT, "--top-drive", "soft"])
+    maxima in the report; the ideal one's report says so (docs/model.md section 11). On the
+    virtual machine: the option's way into the run and the report, not the compiled kernel
+    (8 s to compile, tests/test_lane_kernel.py compiles the soft top drive's)."""
+    soft = _json(capsys, [*VM, "--top-drive", "soft"])
     assert soft["top_drive"]["model"] == "controlled" and soft["top_drive"]["tuning"] == "soft"
     assert soft["top_drive"]["k_p_n_m_s_per_rad"] > 0 and soft["top_drive"]["k_i_n_m_per_rad"] > 0
-    ideal = _json(capsys, SHORT)
+    ideal = _json(capsys, VM)
     assert ideal["top_drive"] == {"model": "ideal"}
     for out in (soft, ideal):
         assert 0 < out["max_top_drive_torque_n_m"] < out["rated_torque_n_m"]

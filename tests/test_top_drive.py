@@ -230,11 +230,13 @@ def test_saturation_is_smooth_and_below_the_rating():
 
 def test_motor_torque_never_exceeds_the_rating(seed):
     """The soft top drive at the seed point peaks at 9.3 kN m; rated at 8.5 kN m the motor
-    torque saturates (reaches above the knee) and never exceeds the rating."""
+    torque saturates (reaches above the knee) and never exceeds the rating. On CasADi's
+    virtual machine: the rating is a constant of the kernel, whose compiled code (9 s to
+    compile for this one run) gives the virtual machine's bits (tests/test_lane_kernel.py)."""
     case, model = seed
     rated = 8.5e3
     ctl = dataclasses.replace(_controlled(case, tuning="soft"), rig=Rig(rated_torque=rated))
-    res = simulate(ctl, DynamicsOptions(t_end=20.0), model=model)
+    res = simulate(ctl, DynamicsOptions(t_end=20.0), model=model, compiler=None)
     torque = res["top_drive_torque"][1:]
     assert np.nanmax(np.abs(torque)) <= rated
     assert np.nanmax(np.abs(torque)) > SATURATION_KNEE * rated
