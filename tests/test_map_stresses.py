@@ -41,8 +41,9 @@ WOB, RPM = "80 kN:100 kN:2", "60:120:2"
 SIGMA, SAMPLES, SEED = 5e3, 1, 2
 CASE = "ritto2009_unbalanced"
 
-#: a private code-generation cache for this module (tests/conftest.py)
-pytestmark = pytest.mark.usefixtures("private_codegen_cache")
+#: CasADi's virtual machine for this module (tests/conftest.py): the figures are NumPy's on the
+#: states of the runs, which the compiled kernels give bit for bit; 11.7 s of compiling saved
+pytestmark = pytest.mark.usefixtures("virtual_machine")
 
 
 def same(a, b) -> bool:
