@@ -69,6 +69,7 @@ LIMIT_UNITS = {
     "mse": ("MSE", "MPa", 1e-6, None),
     "contact_force": ("contact force CVaR_0.9(max F)", "kN", 1e-3, None),
     "von_mises": ("von Mises CVaR_0.9(max sigma)", "MPa", 1e-6, None),
+    "fatigue": ("fatigue CVaR_0.9(max damage rate)", "1/h", 3600.0, None),
 }
 PROBLEMS = ("nominal", "robust")
 #: a limit this close to its bound (constraint value, relative) counts as "near" in the text:
@@ -617,6 +618,17 @@ def table(summary: dict) -> str:
         "{:.0f}",
         lambda p: oos(p)["max_contact_force_n"] / 1e3,
     )
+    add("max von Mises out of sample (MPa)", "{:.1f}", lambda p: oos(p)["max_von_mises_pa"] / 1e6)
+    add("P(von Mises > allowable) out of sample", "{:.3f}", lambda p: oos(p)["p_von_mises"])
+    add(
+        "mean / max damage rate out of sample (1/h)",
+        "{}",
+        lambda p: (
+            f"{oos(p)['mean_fatigue_damage_per_hour']:.3g} / "
+            f"{oos(p)['max_fatigue_damage_per_hour']:.3g}"
+        ),
+    )
+    add("P(damage rate > bound) out of sample", "{:.3f}", lambda p: oos(p)["p_fatigue"])
     add("active limits", "{}", lambda p: ", ".join(cmp[p]["active_limits"]) or "none")
     add("solver status", "{}", lambda p: cmp[p]["solver_status"])
     add(

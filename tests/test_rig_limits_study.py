@@ -15,7 +15,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "studies" / "rig_limits.py"
 STUDY = ROOT / "studies" / "rig_limits.toml"
-ON = ("stick_slip", "buckling", "hole_cleaning", "top_drive_torque", "top_drive_power", "von_mises")
+ON = (
+    "stick_slip",
+    "buckling",
+    "hole_cleaning",
+    "top_drive_torque",
+    "top_drive_power",
+    "von_mises",
+    "fatigue",
+)
 
 
 def _script():
@@ -36,6 +44,9 @@ def test_the_study_file_has_the_light_rig_and_every_limit():
     assert not s.case.model.nonlinear_forces
     assert {lim.name for lim in s.enabled_limits()} == set(ON)
     assert s.limit("von_mises").max == pytest.approx(517e6)
+    fat = s.limit("fatigue")
+    assert (fat.form, fat.scf) == ("cvar", 3.0)
+    assert fat.max == pytest.approx(1e-4 / 3600)
 
 
 def test_an_output_folder_that_is_a_file_is_refused_before_any_work(tmp_path):
@@ -66,6 +77,8 @@ def _check_summary(out: Path, quick: bool) -> dict:
         oos = entry["out_of_sample"]
         assert oos["completed"] == oos["samples"]
         assert oos["max_contact_force_n"] >= 0
+        assert oos["max_fatigue_damage_per_hour"] > 0 and 0 <= oos["p_fatigue"] <= 1
+        assert oos["max_von_mises_pa"] > 0 and 0 <= oos["p_von_mises"] <= 1
         line = data["rpm_lines"][p]
         assert len(line["rpm"]) == len(line["expected_rop_m_per_h"]) >= 3
         assert set(line["constraint_values"]) == set(ON)
