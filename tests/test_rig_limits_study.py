@@ -111,3 +111,48 @@ def test_the_full_study(tmp_path):
         assert data["compare"][p]["solver_success"], data["compare"][p]["solver_status"]
     checks = data["nonlinear_check"]
     assert checks and all("relative_change" in row for row in checks.values())
+
+
+NONLINEAR_SCRIPT = ROOT / "studies" / "rig_limits_nonlinear.py"
+
+
+def _nonlinear_script():
+    spec = importlib.util.spec_from_file_location("rig_limits_nonlinear_study", NONLINEAR_SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_nonlinear_variant_changes_only_the_forces():
+    """studies/rig_limits_nonlinear.py solves the same study with the case's
+    model.nonlinear_forces on: nothing else of the study changes, and its simulations take the
+    nonlinear forces."""
+    import dataclasses
+
+    from drillopt.optim.studyfile import load_study
+
+    s = load_study(STUDY)
+    nl = _nonlinear_script().with_nonlinear_forces(s)
+    assert nl.case.model.nonlinear_forces and not s.case.model.nonlinear_forces
+    back = dataclasses.replace(
+        nl.case, model=dataclasses.replace(nl.case.model, nonlinear_forces=False)
+    )
+    assert back == s.case
+    assert dataclasses.replace(nl, case=s.case) == s
+    from drillopt.dynamics.system import reduced_system
+    from drillopt.optim.problem import study_model
+
+    assert reduced_system(nl.case, study_model(s).reduced, nl.dynamics_options()).options.nonlinear
+
+
+@pytest.mark.slow  # a study run (about 3 minutes, the nonlinear forces compiled)
+def test_the_nonlinear_quick_run(tmp_path):
+    out = tmp_path / "nl"
+    assert _nonlinear_script().main(["--quick", "--out", str(out)]) == 0
+    data = json.loads((out / "summary.json").read_text())
+    assert data["nonlinear_forces"] is True and data["problems"] == ["nominal", "robust"]
+    for p in ("nominal", "robust"):
+        entry = data["compare"][p]
+        assert set(entry["in_sample"]["limits"]) == set(ON)
+        assert entry["out_of_sample"]["completed"] == entry["out_of_sample"]["samples"]
+    assert "active limits" in (out / "table.md").read_text()
