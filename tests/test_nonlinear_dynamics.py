@@ -92,7 +92,11 @@ def seed_pair(seed):
     out = {}
     for nl in (False, True):
         opts = DynamicsOptions(t_end=2.0, nonlinear=nl)
-        sim = simulator(case, opts, model=model, compile_rollout=False)
+        # the setups on the virtual machine (once per run); the nonlinear run's engine is
+        # compiled (test_compiled_equals_virtual_machine's), the linear baseline's not: 0.6 s
+        # on the virtual machine against 6.6 s of compiling (the same bits)
+        sim = simulator(case, opts, model=model, compiler=None, compile_rollout=False)
+        sim.compiler = "auto" if nl else None
         out[nl] = (sim, sim.run(keep_states=True))
     return out
 
@@ -132,7 +136,10 @@ def test_compiled_equals_virtual_machine(seed):
     (tests/test_dynamics_consistency.py)."""
     case, model = seed
     opts = DynamicsOptions(t_end=0.2, nonlinear=True, initial_deflection=0.02, initial_twist=0.5)
-    comp = simulator(case, opts, model=model, compile_rollout=False)
+    # the setup (once per run) on the virtual machine for both, as in _energy_run: compiling
+    # its 3.4 MB of code took 2.6 s; the compared rollouts start from the same bits
+    comp = simulator(case, opts, model=model, compiler=None, compile_rollout=False)
+    comp.compiler = "auto"
     vm = simulator(case, opts, model=model, compiler=None, compile_rollout=False)
     # the engines that run below (the states kept)
     compiled_engine = comp.engine(keep_states=True).compiled
