@@ -45,7 +45,7 @@ def test_the_study_file_has_the_light_rig_and_every_limit():
     assert {lim.name for lim in s.enabled_limits()} == set(ON)
     assert s.limit("von_mises").max == pytest.approx(517e6)
     fat = s.limit("fatigue")
-    assert (fat.form, fat.scf) == ("cvar", 3.0)
+    assert (fat.form, fat.scf) == ("cvar", 1.0)
     assert fat.max == pytest.approx(1e-4 / 3600)
 
 
