@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 from pathlib import Path
@@ -71,6 +70,7 @@ from rig_limits_parts import (  # noqa: E402
     plot_rpm_lines,
     quick_study,
     table,
+    write_outputs,
 )
 
 #: a limit this close to its bound (constraint value, relative) counts as "near" in the text:
@@ -343,7 +343,6 @@ def main(argv=None) -> int:
 
     out = check_output(args.out, "--out", "folder")  # before any work
     t_all = time.perf_counter()
-    from drillopt.io.jsondata import json_clean
     from drillopt.optim.formulation import Formulation
     from drillopt.optim.studyfile import load_study
 
@@ -456,15 +455,10 @@ def main(argv=None) -> int:
     else:
         summary["top_drive_gains"] = None
     walls["total_s"] = time.perf_counter() - t_all
-    summary["wall_times"] = walls
     text = table(summary)
     if summary["top_drive_gains"]:
         text += "\n\n" + gains_table(summary)
-    text += "\n\nwall times (s): " + ", ".join(f"{k} {v:.1f}" for k, v in walls.items())
-    print(text)
-    (out / "table.md").write_text(text + "\n")
-    (out / "summary.json").write_text(json.dumps(json_clean(summary), indent=1, allow_nan=False))
-    log(f"written to {out}/")
+    write_outputs(out, text, summary, walls)
     return 0
 
 

@@ -233,7 +233,6 @@ def main(argv=None) -> int:
     out = check_output(args.out, "--out", "folder")  # before any work
     if args.linear and not Path(args.linear).is_file():
         raise SystemExit(f"--linear: got {args.linear!r}, expected the summary.json of a run")
-    from drillopt.io.jsondata import json_clean
     from drillopt.optim.studyfile import load_study
 
     t_all = time.perf_counter()
@@ -268,13 +267,7 @@ def main(argv=None) -> int:
         if ev.pool is not None:
             ev.pool.close()
     walls["total_s"] = time.perf_counter() - t_all
-    summary["wall_times"] = walls
-    text = table(summary)
-    text += "\n\nwall times (s): " + ", ".join(f"{k} {v:.1f}" for k, v in walls.items())
-    print(text)
-    (out / "table.md").write_text(text + "\n")
-    (out / "summary.json").write_text(json.dumps(json_clean(summary), indent=1, allow_nan=False))
-    log(f"written to {out}/")
+    RIG.write_outputs(out, table(summary), summary, walls)
     return 0
 
 

@@ -30,6 +30,21 @@ LIMIT_UNITS = {
 PROBLEMS = ("nominal", "robust")
 
 
+def write_outputs(out: Path, text: str, summary: dict, walls: dict) -> None:
+    """Print the table with the wall times, write it to table.md and the plain-data summary
+    (with the wall times) to summary.json in ``out``."""
+    import json
+
+    from drillopt.io.jsondata import json_clean
+
+    summary["wall_times"] = walls
+    text += "\n\nwall times (s): " + ", ".join(f"{k} {v:.1f}" for k, v in walls.items())
+    print(text)
+    (out / "table.md").write_text(text + "\n")
+    (out / "summary.json").write_text(json.dumps(json_clean(summary), indent=1, allow_nan=False))
+    log(f"written to {out}/")
+
+
 def log(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {msg}", file=sys.stderr, flush=True)
 
