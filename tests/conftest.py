@@ -7,6 +7,13 @@ share it (through ``DRILLOPT_CACHE_DIR``), so a kernel that several modules need
 once per machine, not once per module; a fresh machine (CI) starts it empty. Tests of the cache
 itself set ``DRILLOPT_CACHE_DIR`` to folders of their own.
 
+The optimisation level of the C compiler: -O1 (``DRILLOPT_OPT_LEVEL``, or the level that
+variable already holds when the session starts), which compiles the kernels in a third to a half
+of -O3's time and gives the same bits (IEEE semantics at every level; -O0 and -O1 checked with
+tests/test_lane_kernel.py and tests/test_dynamics_consistency.py), except in those two
+modules (:data:`PRODUCTION_FLAGS`): they test the production compiled path bit for bit, with the
+default flags.
+
 The order of a session (pytest-xdist): whole modules go to the workers, the longest first
 (:data:`LONGEST_FIRST`), so that the session ends on short modules, both workers busy to the end,
 and a module's fixtures (its simulators, studies and compiled kernels) are built by one worker,
@@ -31,6 +38,25 @@ def _test_cache() -> Path:
     path = Path(os.environ.get("DRILLOPT_TEST_CACHE_DIR", default))
     path.mkdir(mode=0o700, parents=True, exist_ok=True)
     return path
+
+
+#: The optimisation level of the session's compiled code (module docstring)
+TEST_OPT_LEVEL = os.environ.get("DRILLOPT_OPT_LEVEL") or "-O1"
+#: The modules that compile with the production flags (the default -O3)
+PRODUCTION_FLAGS = ("test_lane_kernel.py", "test_dynamics_consistency.py")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def optimisation_level(request):
+    """``DRILLOPT_OPT_LEVEL`` for a module (module docstring): unset in the modules of
+    :data:`PRODUCTION_FLAGS`, :data:`TEST_OPT_LEVEL` elsewhere; worker processes and CLI
+    subprocesses inherit it."""
+    with pytest.MonkeyPatch.context() as mp:
+        if request.path.name in PRODUCTION_FLAGS:
+            mp.delenv("DRILLOPT_OPT_LEVEL", raising=False)
+        else:
+            mp.setenv("DRILLOPT_OPT_LEVEL", TEST_OPT_LEVEL)
+        yield
 
 
 @pytest.fixture(scope="session", autouse=True)

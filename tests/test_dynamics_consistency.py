@@ -389,6 +389,34 @@ def test_compiled_rollout_is_bitwise_vm_and_cached(systems, monkeypatch, tmp_pat
     assert_bitwise(outputs(other.function, args), outputs(roll2, args))
 
 
+@needs_compiler
+def test_a_lower_optimisation_level_gives_the_same_bits(systems, monkeypatch, tmp_path):
+    """``$DRILLOPT_OPT_LEVEL`` (-O1 for most of the test session, tests/conftest.py; this module
+    keeps the default -O3) replaces -O3 in the flags, so in the cache key: the rollout with
+    contact compiled at -O1 is another library, with the virtual machine's bits (IEEE semantics
+    at every level: -ffp-contract=off, no -ffast-math). Another value is refused by name."""
+    from drillopt.dynamics.compile import CFLAGS, compiler_flags
+
+    monkeypatch.setenv("DRILLOPT_CACHE_DIR", str(tmp_path))
+    s = systems(initial_deflection=CONTACT_DEFLECTION)
+    roll = s.sym.rollout(200)
+    args = [s.x0, 0.0, s.p, *s.consts]
+    monkeypatch.delenv("DRILLOPT_OPT_LEVEL", raising=False)
+    assert compiler_flags(("-O1",)) == (*CFLAGS, "-O1") and "-O3" in CFLAGS
+    monkeypatch.setenv("DRILLOPT_OPT_LEVEL", "-O1")
+    flags = compiler_flags()
+    assert "-O1" in flags and "-O3" not in flags and len(flags) == len(CFLAGS)
+    low = compiled(roll)
+    assert low.backend == "compiled" and not low.cached, low.reason
+    assert_bitwise(outputs(low.function, args), outputs(roll, args))
+    assert len(list(tmp_path.glob("*/*.so"))) == 1
+    for bad in ("O2", "-O4", "-Ofast", "3"):
+        monkeypatch.setenv("DRILLOPT_OPT_LEVEL", bad)
+        with pytest.raises(ValueError, match=rf"DRILLOPT_OPT_LEVEL: got '{bad}', expected one of"):
+            compiled(roll)
+    assert len(list(tmp_path.glob("*/*.so"))) == 1
+
+
 @pytest.fixture(scope="module")
 def short_options():
     return options(t_end=0.2, initial_deflection=CONTACT_DEFLECTION)

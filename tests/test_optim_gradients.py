@@ -688,7 +688,9 @@ def interior_aux(form: Formulation, ev) -> np.ndarray:
 #: the lateral limit kinds: the seed case has no lateral response, so their arrays and their
 #: pairs with every risk measure are checked on the collar-eccentricity case, in
 #: tests/test_optim_lateral.py (the same FD study, :func:`analyse` and :func:`check`)
-LATERAL_KINDS = ("contact_force", "von_mises")
+#: and the fatigue limit, which has no derivative (the derivative-free solver's): its values
+#: against simulate --stresses are in tests/test_optim_fatigue.py
+LATERAL_KINDS = ("contact_force", "von_mises", "fatigue")
 
 
 def _outputs(ev, forms: dict, aux: dict) -> dict[str, np.ndarray]:
