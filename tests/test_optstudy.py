@@ -275,6 +275,7 @@ def test_minimal_study_takes_the_defaults(seed_case) -> None:
         Limit("mse", False, "expectation", 300e6),
         Limit("contact_force", False, "cvar", 100e3, beta=0.9, smoothing=100.0),
         Limit("von_mises", False, "cvar", 517e6, beta=0.9, smoothing=1e5, scf=1.0),
+        Limit("fatigue", False, "cvar", 1e-4 / 3600, beta=0.9, scf=1.0),
     )
     s = study.solver
     assert (s.ipopt_max_iter, s.ipopt_tol, s.scp_max_iter, s.scp_trust_region, s.scp_tol) == (
