@@ -369,8 +369,10 @@ def _energy_sim(case, model, damping: bool):
         initial_deflection=DEFLECTION,
     )
     # the runs keep the states (the engine is built on first use); the custom starts go
-    # through the single-column rollout (_roll)
-    return simulator(case, opts, model=model, compile_rollout=False)
+    # through the single-column rollout (_roll). On CasADi's virtual machine: a run of these
+    # 10 000 steps takes 0.6 s there, where compiling its kernel took 4 to 7 s (the compiled
+    # kernel gives the same bits: tests/test_dynamics_consistency.py)
+    return simulator(case, opts, model=model, compiler=None, compile_rollout=False)
 
 
 @pytest.fixture(scope="module")
@@ -412,7 +414,7 @@ def test_free_vibration_conserves_energy(free_sim):
     h v_mid^T (f_mid + b lambda_mid) = 0 with f = 0 and b^T v_mid = 0). Relative drift over
     10 000 steps: round-off, bound 1e-11 (1e4 steps times a few eps per step; measured ~1e-13).
     Both the API's start (initial lateral deflection) and a custom start exciting every mode,
-    axial and torsional included, through the compiled rollout."""
+    axial and torsional included, through the single-column rollout."""
     sim = free_sim
     rs = sim.system
     n = rs.n
