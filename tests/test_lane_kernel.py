@@ -264,6 +264,9 @@ def test_lane_code_that_does_not_compile_falls_back_to_casadi_code(seed_model, m
     import drillopt.dynamics.engine as engine_module
 
     monkeypatch.setattr(engine_module, "lane_flags", lambda cc: ("-fno-such-flag-drillopt",))
+    # what is compiled is not compared here: at -O0 (tests/conftest.py's DRILLOPT_OPT_LEVEL)
+    # CasADi's code of the fallback compiles in 1 s, not 3.7 s
+    monkeypatch.setenv("DRILLOPT_OPT_LEVEL", "-O0")
     # the seed case on a basis of 6 modes: its CasADi code compiles in a fraction of the full
     # basis' time (the fallback is the same); the setup on the virtual machine (no library)
     case = seed_model[0].replace(basis=Basis(axial=1, torsional=1, lateral=2, rigid=2))
