@@ -3,8 +3,11 @@
 optimization.md, "The rig's limits set the speed", last part).
 
 Run: ``python studies/rig_limits_nonlinear.py [--study studies/rig_limits.toml]
-[--out out/rig_limits_nonlinear] [--workers 2] [--linear out/rig_limits/summary.json]
-[--quick]``
+[--out out/rig_limits_nonlinear] [--workers 2] [--problems nominal,robust]
+[--linear out/rig_limits/summary.json | --solve-linear] [--start-from-linear]
+[--solve-without fatigue] [--max-evaluations N] [--radius-start R] [--samples N]
+[--linear-samples N] [--quick]`` (``--solve-without``: limits left out of the solve, still
+checked out of sample; each COBYQA evaluation prints a line).
 
 Why: at the optima of the study with the linearised forces, the full nonlinear forces f_ke,
 f_se (docs/model.md section 7) change the ROP and the von Mises stress by 0.2 % but the window's
@@ -65,20 +68,39 @@ def with_nonlinear_forces(study):
 
 
 def solve_both(
-    study, workers: int, compiler, problems=PROBLEMS, samples: int | None = None
+    study,
+    workers: int,
+    compiler,
+    problems=PROBLEMS,
+    samples: int | None = None,
+    solve_study=None,
+    starts: dict | None = None,
 ) -> tuple[dict, dict]:
-    """The optima of ``study``'s problems (COBYQA), each out of sample (``samples`` draws, the
-    study's by default), as ``compare`` records them
+    """The optima of the problems of ``solve_study`` (default ``study``; COBYQA, from
+    ``starts[problem]`` or the study's start), each out of sample on ``study`` (``samples``
+    draws, the study's by default), as ``compare`` records them
     (:func:`drillopt.optim.run.optimum_entry`), and their evaluators."""
     from drillopt.optim.run import optimize, optimum_entry, out_of_sample
 
     pool = workers if workers > 1 else None
     executor = "processes" if workers > 1 else "serial"
     out, evs = {}, {}
+    solve_study = study if solve_study is None else solve_study
     for name in problems:
-        log(f"solving the {name} problem with the nonlinear forces (cobyqa)...")
+        z0 = None if not starts else starts.get(name)
+        log(
+            f"solving the {name} problem with the nonlinear forces (cobyqa"
+            + ("" if z0 is None else f", from {np.round(np.asarray(z0, float), 4).tolist()}")
+            + ")..."
+        )
         res, ev = optimize(
-            study, nominal=name == "nominal", solver="cobyqa", compiler=compiler, workers=pool
+            solve_study,
+            nominal=name == "nominal",
+            solver="cobyqa",
+            compiler=compiler,
+            workers=pool,
+            z_start=z0,
+            verbose=True,  # one line per evaluation: progress of a long solve
         )
         evs[name] = ev
         sp = res.report["setpoint"]
@@ -222,6 +244,16 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--samples", type=int, default=None, help="out-of-sample draws")
     ap.add_argument(
+        "--solve-without",
+        default="",
+        help="limits left out of the solve (comma-separated; still checked out of sample)",
+    )
+    ap.add_argument(
+        "--start-from-linear", action="store_true", help="start each solve at its linear optimum"
+    )
+    ap.add_argument("--max-evaluations", type=int, default=None, help="COBYQA's evaluations")
+    ap.add_argument("--radius-start", type=float, default=None, help="COBYQA's first radius")
+    ap.add_argument(
         "--linear-samples", type=int, default=None, help="out-of-sample draws of the linear optima"
     )
     args = ap.parse_args(argv)
@@ -244,7 +276,30 @@ def main(argv=None) -> int:
     workers = 1 if quick else max(1, args.workers)
     study_nl = with_nonlinear_forces(study)
     t0 = time.perf_counter()
-    cmp, evs = solve_both(study_nl, workers, compiler, problems, args.samples)
+    without = tuple(n.strip() for n in args.solve_without.split(",") if n.strip())
+    names = {lim.name for lim in study_nl.limits}
+    if any(n not in names for n in without):
+        raise SystemExit(
+            f"--solve-without: got {args.solve_without!r}, expected limits of the study"
+        )
+    solver = study_nl.solver
+    if args.max_evaluations is not None:
+        solver = dataclasses.replace(solver, cobyqa_max_evaluations=args.max_evaluations)
+    if args.radius_start is not None:
+        solver = dataclasses.replace(solver, cobyqa_radius_start=args.radius_start)
+    solve_study = dataclasses.replace(
+        study_nl,
+        limits=tuple(
+            dataclasses.replace(lim, enabled=False) if lim.name in without else lim
+            for lim in study_nl.limits
+        ),
+        solver=solver,
+    )
+    z_lin = None if quick else linear_optima(args, study, workers, compiler)
+    if args.start_from_linear and z_lin is None:
+        raise SystemExit("--start-from-linear: expected --linear or --solve-linear")
+    starts = z_lin if args.start_from_linear else None
+    cmp, evs = solve_both(study_nl, workers, compiler, problems, args.samples, solve_study, starts)
     walls = {"nonlinear_solves_s": time.perf_counter() - t0}
     summary: dict = {
         "study": study.name,
@@ -253,10 +308,12 @@ def main(argv=None) -> int:
         "kinematics": study_nl.case.model.kinematics,
         "compare": cmp,
         "problems": list(problems),
+        "solve_without": list(without),
+        "start_from_linear": bool(args.start_from_linear),
+        "cobyqa": dataclasses.asdict(solver),
         "active_limits": {p: cmp[p]["active_limits"] for p in problems},
         "limits": {p: RIG.limit_table(cmp[p]["in_sample"], study_nl.case) for p in problems},
     }
-    z_lin = None if quick else linear_optima(args, study, workers, compiler)
     if z_lin is not None:
         t0 = time.perf_counter()
         summary["linear_optima"] = linear_optima_with_nonlinear_forces(
