@@ -5,9 +5,9 @@ optimization.md, "The rig's limits set the speed", last part).
 Run: ``python studies/rig_limits_nonlinear.py [--study studies/rig_limits.toml]
 [--out out/rig_limits_nonlinear] [--workers 2] [--problems nominal,robust]
 [--linear out/rig_limits/summary.json | --solve-linear] [--start-from-linear]
-[--solve-without fatigue] [--max-evaluations N] [--radius-start R] [--samples N]
-[--linear-samples N] [--quick]`` (``--solve-without``: limits left out of the solve, still
-checked out of sample; each COBYQA evaluation prints a line).
+[--start kN,m/s,rpm] [--solve-without fatigue] [--max-evaluations N] [--radius-start R]
+[--samples N] [--linear-samples N] [--quick]`` (``--solve-without``: limits left out of the
+solve, still checked out of sample; each COBYQA evaluation prints a line).
 
 Why: at the optima of the study with the linearised forces, the full nonlinear forces f_ke,
 f_se (docs/model.md section 7) change the ROP and the von Mises stress by 0.2 % but the window's
@@ -251,6 +251,11 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--start-from-linear", action="store_true", help="start each solve at its linear optimum"
     )
+    ap.add_argument(
+        "--start",
+        default=None,
+        help="start of the solves instead: 'kN,m/s,rpm' (a continuation of an earlier solve)",
+    )
     ap.add_argument("--max-evaluations", type=int, default=None, help="COBYQA's evaluations")
     ap.add_argument("--radius-start", type=float, default=None, help="COBYQA's first radius")
     ap.add_argument(
@@ -299,6 +304,14 @@ def main(argv=None) -> int:
     if args.start_from_linear and z_lin is None:
         raise SystemExit("--start-from-linear: expected --linear or --solve-linear")
     starts = z_lin if args.start_from_linear else None
+    if args.start is not None:
+        try:
+            f_kn, u, rpm = (float(v) for v in args.start.split(","))
+        except ValueError:
+            raise SystemExit(
+                f"--start: got {args.start!r}, expected 'kN,m/s,rpm', for example '80,1.4,140'"
+            ) from None
+        starts = dict.fromkeys(problems, [f_kn * 1e3, u, rpm * np.pi / 30])
     cmp, evs = solve_both(study_nl, workers, compiler, problems, args.samples, solve_study, starts)
     walls = {"nonlinear_solves_s": time.perf_counter() - t0}
     summary: dict = {
@@ -310,6 +323,7 @@ def main(argv=None) -> int:
         "problems": list(problems),
         "solve_without": list(without),
         "start_from_linear": bool(args.start_from_linear),
+        "start": args.start,
         "cobyqa": dataclasses.asdict(solver),
         "active_limits": {p: cmp[p]["active_limits"] for p in problems},
         "limits": {p: RIG.limit_table(cmp[p]["in_sample"], study_nl.case) for p in problems},
