@@ -138,8 +138,7 @@ def _sensitivity(args: argparse.Namespace) -> int:
         print_output(json.dumps(slim, indent=2, allow_nan=False))
     else:
         print_output(
-            text_report(report)
-            + (f"\nfigures written to {args.plot_dir}" if args.plot_dir else "")
+            text_report(report) + (f"\nfigures written to {args.plot_dir}" if args.plot_dir else "")
         )
     return 0
 
