@@ -330,8 +330,10 @@ def main(argv=None) -> int:
     }
     if z_lin is not None:
         t0 = time.perf_counter()
+        # the evaluators are the solve's: its limits in sample (the left-out ones are not
+        # computed), the study's out of sample
         summary["linear_optima"] = linear_optima_with_nonlinear_forces(
-            study_nl, z_lin, evs, workers, compiler, args.linear_samples
+            solve_study, z_lin, evs, workers, compiler, args.linear_samples
         )
         walls["linear_optima_s"] = time.perf_counter() - t0
     for ev in evs.values():
