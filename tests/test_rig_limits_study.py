@@ -26,8 +26,9 @@ ON = (
 )
 
 
-def _script():
-    spec = importlib.util.spec_from_file_location("rig_limits_study", SCRIPT)
+def _script(path: Path = SCRIPT, name: str = "rig_limits_study"):
+    """A study script loaded as a module (studies/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -117,10 +118,7 @@ NONLINEAR_SCRIPT = ROOT / "studies" / "rig_limits_nonlinear.py"
 
 
 def _nonlinear_script():
-    spec = importlib.util.spec_from_file_location("rig_limits_nonlinear_study", NONLINEAR_SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return _script(NONLINEAR_SCRIPT, "rig_limits_nonlinear_study")
 
 
 def test_the_nonlinear_variant_changes_only_the_forces():
