@@ -394,7 +394,11 @@ class ScenarioRunner:
         )
         out = {name: np.full(states.shape[0], np.nan) for name in names}
         for c in range(states.shape[0]):
-            if run.status[c] != 0:
+            # a failed run has no states from its failure on; one that did not converge but
+            # went on (stop_on_nonconvergence False: the optimiser's fatigue runs) has them all
+            stopped = self.sim.stop_on_nonconvergence
+            went_on = run.status[c] == STATUS["not converged"] and not stopped
+            if run.status[c] != 0 and not went_on:
                 continue
             st = modal_stresses(
                 states[c, :, :n],
