@@ -6,8 +6,10 @@ Run: ``python studies/rig_limits_nonlinear.py [--study studies/rig_limits.toml]
 [--out out/rig_limits_nonlinear] [--workers 2] [--problems nominal,robust]
 [--linear out/rig_limits/summary.json | --solve-linear] [--start-from-linear]
 [--start kN,m/s,rpm] [--solve-without fatigue] [--max-evaluations N] [--radius-start R]
-[--samples N] [--linear-samples N] [--quick]`` (``--solve-without``: limits left out of the
-solve, still checked out of sample; each COBYQA evaluation prints a line).
+[--samples N] [--linear-samples N] [--scenarios RULE:N[:SEED]] [--quick]``
+(``--solve-without``: limits left out of the solve, still checked out of sample;
+``--scenarios``: the solve's in-sample rule instead of the study's ``[scenarios]``, for example
+``sample:20``; each COBYQA evaluation prints a line).
 
 Why: at the optima of the study with the linearised forces, the full nonlinear forces f_ke,
 f_se (docs/model.md section 7) change the ROP and the von Mises stress by 0.2 % but the window's
@@ -26,6 +28,11 @@ they move. This script says what the answer is with them.
 
 ``--quick`` (the fast test): 1.5 s runs, 2 Gauss nodes, 6 evaluations, 4 out-of-sample draws,
 no linear optima (its numbers check the plumbing, not the physics).
+
+3. In sample against out of sample (``consistency`` in summary.json, the last rows of
+   table.md): for the stick-slip and buckling limits, the in-sample CVaR and P(> bound) of the
+   solve's scenarios beside the same measures of the out-of-sample set (the CVaR with a
+   bootstrap 90 % interval): whether the scenarios the solve saw represent the tail it bounds.
 
 Outputs in ``--out`` (checked writable before any work): summary.json (plain data) and
 table.md.
@@ -165,6 +172,50 @@ def linear_optima_with_nonlinear_forces(
     return out
 
 
+#: Bootstrap resamples of the out-of-sample CVaR's interval, and its seed
+BOOTSTRAP, BOOTSTRAP_SEED = 2000, 7
+
+#: The limits compared in sample and out of sample: name -> (out-of-sample samples key,
+#: divided by f_c,cr?) -- the per-scenario quantity of the limit (docs/optimization.md
+#: "Limits": the severity; WOBmax / f_c,cr)
+CONSISTENCY = {"stick_slip": ("severity_samples", False), "buckling": ("wob_max_samples_n", True)}
+
+
+def consistency(entry: dict, study) -> dict:
+    """In sample against out of sample for the CVaR limits of :data:`CONSISTENCY` of one
+    optimum (``entry``: :func:`drillopt.optim.run.optimum_entry`'s record): the solve's CVaR and
+    P(g > max) over its scenarios, the out-of-sample set's CVaR_beta (the discrete CVaR of
+    equal-weight samples, :func:`drillopt.optim.risk.cvar`) with a percentile-bootstrap 90 %
+    interval, and its P(g > max) with the binomial standard error."""
+    from drillopt.optim.risk import cvar
+
+    ins, oos = entry["in_sample"], entry["out_of_sample"]
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    out = {}
+    for name, (key, per_fcr) in CONSISTENCY.items():
+        if name not in ins["limits"] or key not in oos:
+            continue
+        lim = study.limit(name)
+        g = np.asarray(oos[key], float)
+        if per_fcr:
+            g = g / oos["critical_bit_force_n"]
+        w = np.full(g.size, 1.0 / g.size)
+        boot = [cvar(g[rng.integers(0, g.size, g.size)], w, lim.beta) for _ in range(BOOTSTRAP)]
+        p = float(np.mean(g > lim.max))
+        out[name] = {
+            "beta": lim.beta,
+            "max": lim.max,
+            "in_sample_cvar": ins["limits"][name]["measure"],
+            "in_sample_p_over_max": ins["limits"][name]["probability_over_max"],
+            "out_of_sample_cvar": cvar(g, w, lim.beta),
+            "out_of_sample_cvar_90": [float(v) for v in np.percentile(boot, [5, 95])],
+            "out_of_sample_p_over_max": p,
+            "out_of_sample_p_standard_error": float(np.sqrt(p * (1 - p) / g.size)),
+            "out_of_sample_draws": int(g.size),
+        }
+    return out
+
+
 def table(summary: dict) -> str:
     """The nonlinear optima beside the linear optima evaluated with the nonlinear forces."""
     cmp, lin = summary["compare"], summary.get("linear_optima")
@@ -221,6 +272,33 @@ def table(summary: dict) -> str:
         "active limits",
         [", ".join(r["active_limits"]) or "none" for r in ins],
     )
+    for name in CONSISTENCY:
+        cons = [summary.get("consistency", {}).get(p, {}).get(name) for p in probs]
+        if not any(cons):
+            continue
+        label = cons[0] if cons[0] else next(c for c in cons if c)
+        row(
+            f"{name} CVaR_{label['beta']:g}: in sample / out of sample [90 %]",
+            [
+                f"{c['in_sample_cvar']:.3f} / {c['out_of_sample_cvar']:.3f} "
+                f"[{c['out_of_sample_cvar_90'][0]:.3f}, {c['out_of_sample_cvar_90'][1]:.3f}]"
+                if c
+                else "-"
+                for c in cons
+            ]
+            + ["-"] * (len(cols) - len(probs)),
+        )
+        row(
+            f"{name} P(> {label['max']:g}): in sample / out of sample (+- s.e.)",
+            [
+                f"{c['in_sample_p_over_max']:.3f} / {c['out_of_sample_p_over_max']:.3f} "
+                f"+- {c['out_of_sample_p_standard_error']:.3f}"
+                if c
+                else "-"
+                for c in cons
+            ]
+            + ["-"] * (len(cols) - len(probs)),
+        )
     row(
         "COBYQA evaluations, wall (s)",
         [
@@ -229,6 +307,27 @@ def table(summary: dict) -> str:
         ],
     )
     return "\n".join(lines)
+
+
+def parse_scenarios(text: str, default):
+    """``--scenarios 'RULE:N[:SEED]'`` as a :class:`drillopt.optim.study.ScenarioRule` (the
+    seed of ``default`` when it is not given)."""
+    from drillopt.optim.study import RULES, ScenarioRule
+
+    parts = text.split(":")
+    try:
+        rule, n = parts[0].strip(), int(parts[1])
+        seed = int(parts[2]) if len(parts) > 2 else default.seed
+    except (IndexError, ValueError):
+        raise SystemExit(
+            f"--scenarios: got {text!r}, expected 'RULE:N[:SEED]', for example 'sample:20'"
+        ) from None
+    if rule not in RULES or n < 1 or seed < 0 or len(parts) > 3:
+        raise SystemExit(
+            f"--scenarios: got {text!r}, expected a rule of {', '.join(RULES)}, "
+            "N >= 1 and SEED >= 0"
+        )
+    return ScenarioRule(rule, n, seed)
 
 
 def main(argv=None) -> int:
@@ -261,6 +360,11 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--linear-samples", type=int, default=None, help="out-of-sample draws of the linear optima"
     )
+    ap.add_argument(
+        "--scenarios",
+        default=None,
+        help="the solve's in-sample rule instead of the study's: 'RULE:N[:SEED]' (gauss, sample)",
+    )
     args = ap.parse_args(argv)
     problems = tuple(p.strip() for p in args.problems.split(",") if p.strip())
     if not problems or any(p not in PROBLEMS for p in problems):
@@ -292,8 +396,12 @@ def main(argv=None) -> int:
         solver = dataclasses.replace(solver, cobyqa_max_evaluations=args.max_evaluations)
     if args.radius_start is not None:
         solver = dataclasses.replace(solver, cobyqa_radius_start=args.radius_start)
+    scenarios = study_nl.scenarios
+    if args.scenarios is not None:
+        scenarios = parse_scenarios(args.scenarios, scenarios)
     solve_study = dataclasses.replace(
         study_nl,
+        scenarios=scenarios,
         limits=tuple(
             dataclasses.replace(lim, enabled=False) if lim.name in without else lim
             for lim in study_nl.limits
@@ -325,6 +433,8 @@ def main(argv=None) -> int:
         "start_from_linear": bool(args.start_from_linear),
         "start": args.start,
         "cobyqa": dataclasses.asdict(solver),
+        "scenarios": dataclasses.asdict(scenarios),
+        "consistency": {p: consistency(cmp[p], study_nl) for p in problems},
         "active_limits": {p: cmp[p]["active_limits"] for p in problems},
         "limits": {p: RIG.limit_table(cmp[p]["in_sample"], study_nl.case) for p in problems},
     }
