@@ -49,6 +49,39 @@ IDS = list(LAWS)
 ALL = {**LAWS, **SINGULAR}
 
 
+#: the densities and cdfs met by the quadratures, per law and point (:func:`memo_pdf`)
+_MEMO: dict[int, tuple[object, dict[float, float], dict[float, float]]] = {}
+
+
+def _memo(law):
+    entry = _MEMO.get(id(law))
+    if entry is None:  # the law is kept with its tables, so that its id is not reused
+        entry = _MEMO[id(law)] = (law, {}, {})
+    return entry
+
+
+def memo_pdf(law, x):
+    """``law.pdf(x)``, remembered for a float x: the quadratures of this module evaluate the
+    same laws at the same points (the same subintervals, the same Gauss-Kronrod nodes) again and
+    again; the value is the one law.pdf gives, bit for bit."""
+    table = _memo(law)[1]
+    if type(x) is not float or x == 0.0:  # 0.0 and -0.0 are one key
+        return law.pdf(x)
+    if x not in table:
+        table[x] = law.pdf(x)
+    return table[x]
+
+
+def memo_cdf(law, x):
+    """``law.cdf(x)``, remembered as :func:`memo_pdf`."""
+    table = _memo(law)[2]
+    if type(x) is not float or x == 0.0:  # 0.0 and -0.0 are one key
+        return law.cdf(x)
+    if x not in table:
+        table[x] = law.cdf(x)
+    return table[x]
+
+
 def expect(law, f, extra=()):
     """E{f(X)} by adaptive quadrature of f pdf, split at quantiles (independent of the rules)."""
     lo, hi = law.support
@@ -63,7 +96,7 @@ def expect(law, f, extra=()):
         for a, b in zip(edges[:-1], edges[1:], strict=True):
             if b > a:
                 val = integrate.quad(
-                    lambda x: f(x) * law.pdf(x), a, b, epsabs=0.0, epsrel=1.5e-14, limit=400
+                    lambda x: f(x) * memo_pdf(law, x), a, b, epsabs=0.0, epsrel=1.5e-14, limit=400
                 )[0]
                 total += val
     return total
@@ -384,7 +417,7 @@ def _constraints(law):
 
 def _log_pdf(law, x):
     """ln p(x), 0 where p underflows to 0 (p ln p -> 0 there)."""
-    p = law.pdf(x)
+    p = memo_pdf(law, x)
     return math.log(p) if p > 0 else 0.0
 
 
@@ -398,7 +431,7 @@ def _entropy_changes(law, constraints, eps=0.05):
     m = len(constraints) + 1
 
     def leg(j):
-        return lambda x: special.eval_legendre(j, 2 * law.cdf(x) - 1)
+        return lambda x: special.eval_legendre(j, 2 * memo_cdf(law, x) - 1)
 
     def prod(f, g):
         return lambda x: f(x) * g(x)
