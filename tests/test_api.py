@@ -3,6 +3,10 @@
 - a quantity given as text, as a pint quantity or as an SI number gives the same bits;
 - the API and the command line give the same numbers for the same inputs;
 - bad values are refused with the argument's name, the value and what was expected.
+
+The runs are on CasADi's virtual machine (tests/conftest.py, ``virtual_machine``): the module
+checks the API's readers and its plumbing to the verbs, not the compiled kernels, whose bits
+equal the virtual machine's (tests/test_dynamics_consistency.py, tests/test_lane_kernel.py).
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from drillopt.io.inputs import (
     window,
 )
 
-pytestmark = pytest.mark.usefixtures("private_codegen_cache")
+pytestmark = pytest.mark.usefixtures("virtual_machine")
 
 
 @pytest.fixture(scope="module")
