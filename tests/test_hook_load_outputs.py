@@ -30,6 +30,9 @@ TABLE += (
     'maximum = "1078 kN"                 # w_2 (a case input, not the model\'s computed weight)\n'
 )
 SHORT = ["--t-end", "0.2", "--no-compile", "--quiet"]
+#: the Monte Carlo runs in the calling process: what it states of the hook load does not depend on
+#: the executor (tests/test_montecarlo.py), and a pool of worker processes costs seconds to start
+MC = ["montecarlo", "--executor", "serial"]
 SEED_LAW = {"w1_n": 408e3, "w2_n": 1078e3, "w0_n": 978e3, "w1_from": "case", "w2_from": "case"}
 
 pytestmark = pytest.mark.usefixtures("private_codegen_cache")
@@ -67,7 +70,7 @@ def test_every_output_states_the_same_model_hook_load_for_the_seed(capsys, tmp_p
     modes = _json(capsys, ["modes"])
     nc = tmp_path / "run.nc"
     run = _json(capsys, ["simulate", *SHORT, "--out", str(nc)])
-    study = _json(capsys, ["montecarlo", *SHORT, "--samples", "2", "--sigma", "5 kN"])
+    study = _json(capsys, [*MC, *SHORT, "--samples", "2", "--sigma", "5 kN"])
     api = do.simulate("ritto2009", t_end="0.2 s", compile=False)
     saved = do.Result.load(nc).attrs
     for out in (modes, run, study, api.attrs, saved):
@@ -89,7 +92,7 @@ def test_the_texts_name_the_model_hook_load_and_the_law_apart(capsys):
     run = _text(capsys, ["simulate", *SHORT])
     assert "hook load 885.4 kN (the model's: weight 985.4 kN - f_c)" in run
     assert f"mean w_0 = w_2 - f_c = 978.0 kN, support {law}" in run
-    study = _text(capsys, ["montecarlo", *SHORT, "--samples", "2", "--sigma", "5 kN"])
+    study = _text(capsys, [*MC, *SHORT, "--samples", "2", "--sigma", "5 kN"])
     assert "hook load 885.357 kN at the setpoint (the model's: weight 985.357 kN - f_c" in study
     assert f"  support {law}" in study
 
@@ -114,7 +117,7 @@ def test_a_case_without_a_support_gets_the_model_s(tmp_path, capsys):
     law |= {"w2_from": "model", "w0_n": s.weight_n - 100e3}
     modes = _json(capsys, ["modes", path])
     run = _json(capsys, ["simulate", path, *SHORT])
-    study = _json(capsys, ["montecarlo", path, *SHORT, "--samples", "2", "--sigma", "1 kN"])
+    study = _json(capsys, [*MC, path, *SHORT, "--samples", "2", "--sigma", "1 kN"])
     for out in (modes, run, study):
         assert {k: out["hook_load_law"][k] for k in law} == law
         assert out["hook_load_n"] == s.hook_load_n  # the law's mean w_0 is the model's load
@@ -162,8 +165,8 @@ def test_the_io_loader_without_the_model_refuses_a_missing_bound(tmp_path):
 def test_the_defaults_are_computed_on_the_refined_mesh(tmp_path):
     case = do.load_case(_case(tmp_path, ""), refine=2)
     assert case.n_elements == 112
-    assert case.hook_load.maximum == summarize(build_model(case)).weight_n
     s = summarize(build_model(case))
+    assert case.hook_load.maximum == s.weight_n
     assert case.hook_load.minimum == s.weight_n - s.critical_bit_force_n
 
 
