@@ -609,11 +609,12 @@ def test_resume_after_max_batches(study, serial_store, tmp_path):
     assert same(store_arrays(path)["batch_wall_time"], final["batch_wall_time"])
 
 
-#: the study of the kill test: 20 batches of 4, 1 s runs (about 0.15 s a batch serially)
+#: the study of the kill test: 8 batches of 4, 1 s runs (about 0.25 s a batch serially on the
+#: virtual machine); it is killed once its first batch is marked done, 7 batches from its end
 KILL_ARGS = [
     "montecarlo",
     "--samples",
-    "80",
+    "32",
     "--sigma",
     "5 kN",
     "--seed",
@@ -636,7 +637,7 @@ def _status_done(path: Path) -> int:
 
 
 def test_resume_after_sigkill(tmp_path, capsys):
-    """SIGKILL a `drillopt montecarlo` run once some batches are marked done; the same command
+    """SIGKILL a `drillopt montecarlo` run once a batch is marked done; the same command
     with --resume (on a process pool this time) completes the store of an uninterrupted run."""
     killed = tmp_path / "killed.zarr"
     cmd = [sys.executable, "-m", "drillopt.cli", *KILL_ARGS, "--store", str(killed)]
@@ -646,7 +647,7 @@ def test_resume_after_sigkill(tmp_path, capsys):
     )
     try:
         deadline = time.monotonic() + 120
-        while _status_done(killed) < 8:
+        while _status_done(killed) < 4:
             assert proc.poll() is None, "finished (or failed) before it could be killed"
             assert time.monotonic() < deadline, "no batch done within 120 s"
             time.sleep(0.01)
@@ -658,9 +659,9 @@ def test_resume_after_sigkill(tmp_path, capsys):
     assert proc.returncode == -signal.SIGKILL
     status = store_arrays(killed)["status"]
     done = status >= 0
-    assert 8 <= done.sum() < 80, "the kill came too late to interrupt the study"
+    assert 4 <= done.sum() < 32, "the kill came too late to interrupt the study"
     # whole batches only: a batch is marked done after everything else of it is written
-    per_batch = done.reshape(20, 4)
+    per_batch = done.reshape(8, 4)
     assert (per_batch.all(axis=1) | ~per_batch.any(axis=1)).all()
 
     # the uninterrupted run, in process
