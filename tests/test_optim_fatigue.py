@@ -105,10 +105,12 @@ def test_the_limit_has_no_gradient(evaluation):
 
 def test_a_derivative_free_solve_stops_on_the_fatigue_limit(study, evaluation):
     """With the bound at half the start point's CVaR of the damage rate (the start breaks it),
-    COBYQA (30 evaluations) ends where the fatigue limit holds and sets the speed: 2 % more
+    COBYQA (12 evaluations) ends where the fatigue limit holds and sets the speed: 2 % more
     rpm at the same bit force and flow would drill faster and break it (the damage rate grows
     steeply with the speed here: 1.3e-15, 4.4e-14 and 4e-12 per hour at 60, 120 and 200 rpm,
-    80 kN)."""
+    80 kN). Measured: the 10th evaluation lands on the limit (97.5 kN, 1.02 m/s, 98.3 rpm, the
+    CVaR 0.92 of the bound, 2 % more rpm 1.014 of it): caps of 10, 12 and 15 evaluations end
+    there; a cap of 30 ends further along the limit (0.99 of the bound, 2 % more rpm 1.039)."""
     ev, z0, e0 = evaluation
     K = e0.weights.size
     form0 = Formulation.from_study(study, K)
@@ -118,7 +120,7 @@ def test_a_derivative_free_solve_stops_on_the_fatigue_limit(study, evaluation):
     tight = dataclasses.replace(fat, max=0.5 * cvar0)
     lims = tuple(tight if lim.name == "fatigue" else lim for lim in study.limits)
     st = dataclasses.replace(study, limits=lims)
-    st = dataclasses.replace(st, solver=dataclasses.replace(st.solver, cobyqa_max_evaluations=30))
+    st = dataclasses.replace(st, solver=dataclasses.replace(st.solver, cobyqa_max_evaluations=12))
     ev.study = st
     res, _ = optimize(st, solver="cobyqa", evaluator=ev)
     form = Formulation.from_study(st, K)
