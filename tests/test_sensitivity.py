@@ -50,13 +50,29 @@ def systems():
     return out
 
 
-@pytest.mark.parametrize("name", list(CASES))
-def test_forward_sensitivities_equal_reverse_jacobian(systems, name):
-    sim, win, fun = systems[name]
+@pytest.fixture(scope="module")
+def steady_tangents(systems):
+    """The 4-direction sensitivity Function of the steady case and its values and tangents at
+    the seed point with dW = 1 kN, built and run once for the tests that use them."""
+    sim, win, _ = systems["steady"]
     sen = sensitivity_function(sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=4, chunk=100)
-    p = sim.parameters(hook_load_deviation=1e3 if name == "steady" else 0.0)
+    p = sim.parameters(hook_load_deviation=1e3)
+    q, dq = (np.array(x) for x in sen(p, SEEDS4))
+    return p, q, dq
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_forward_sensitivities_equal_reverse_jacobian(systems, steady_tangents, name):
+    sim, win, fun = systems[name]
+    if name == "steady":
+        p, q_fwd, dq = steady_tangents
+    else:
+        sen = sensitivity_function(
+            sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=4, chunk=100
+        )
+        p = sim.parameters(hook_load_deviation=0.0)
+        q_fwd, dq = (np.array(x) for x in sen(p, SEEDS4))
     q_rev, J = (np.array(x) for x in jacobian_function(fun)(p))
-    q_fwd, dq = (np.array(x) for x in sen(p, SEEDS4))
     J = J[:, :4]  # the gains of the ideal top drive: unused
     # the same values, bit for bit (the lateral quantities, not asked for, NaN in both)
     assert np.array_equal(q_rev, q_fwd, equal_nan=True)
@@ -68,33 +84,27 @@ def test_forward_sensitivities_equal_reverse_jacobian(systems, name):
     assert np.array_equal(dq[~rows], J[~rows])  # the flat ones (converged, stick time): 0
 
 
-def test_directions_combine_linearly(systems):
+def test_directions_combine_linearly(systems, steady_tangents):
     """Seeds that are combinations of the unit vectors give the same combinations of the
-    columns (the chain rule through dW(f_c) the evaluator puts in the seeds)."""
+    columns (the chain rule through dW(f_c) the evaluator puts in the seeds): a 3-direction
+    Function against the 4-direction one's unit columns (steady_tangents), at dW = 1 kN."""
     sim, win, _ = systems["steady"]
     sen = sensitivity_function(sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=3, chunk=100)
-    p = sim.parameters()
+    p, _, full = steady_tangents
     seeds = np.zeros((N_PARAMETERS, 3))
     seeds[:4] = [[1.0, 0, 0], [0, 1, 0], [0, 0, 1], [-0.7, 0, 0]]
     _, dq = sen(p, seeds)
-    sen4 = sensitivity_function(
-        sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=4, chunk=100
-    )
-    _, full = sen4(p, SEEDS4)
-    dq, full = np.array(dq), np.array(full)
+    dq = np.array(dq)
     expected = full[:, :3].copy()
     expected[:, 0] += -0.7 * full[:, 3]
     np.testing.assert_allclose(dq, expected, rtol=1e-12, atol=1e-14 * np.abs(full).max())
 
 
-def test_forward_sensitivities_match_finite_differences(systems):
+def test_forward_sensitivities_match_finite_differences(systems, steady_tangents):
     """Central differences of the quantity Function along each parameter (steps 1e-4 relative
     for f_c and U_in, 1e-5 for Omega, 10 N for dW), for the smooth quantities."""
-    sim, win, fun = systems["steady"]
-    sen = sensitivity_function(sim.system, sim.symbolic, win, TAU_W, TAU_F, directions=4, chunk=100)
-    p = sim.parameters(hook_load_deviation=1e3)
-    _, dq = sen(p, SEEDS4)
-    dq = np.array(dq)
+    _, _, fun = systems["steady"]
+    p, _, dq = steady_tangents
     steps = np.array([1e-4 * p[0], 1e-4 * p[1], 1e-5 * p[2], 10.0])
     for j, hj in enumerate(steps):
         e = np.zeros(N_PARAMETERS)
