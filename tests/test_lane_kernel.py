@@ -9,9 +9,15 @@
   with the full nonlinear forces (slow tier) against CasADi's compiled code within 1e-13 (their
   MX wrapper is expanded to SX: the same operations regrouped);
 - a column gets the same bits alone (1 lane) and in any block (4 or 8 lanes, padded).
+
+The full basis (32 modes) is compiled once (5 columns on 8 lanes, soft top drive and impacts);
+the other lane kernels are of the seed case on a basis of 6 modes (:data:`SMALL_BASIS`), which
+compile in a third of the time with the same code paths.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import casadi as ca
 import numpy as np
@@ -128,11 +134,23 @@ def test_every_operation_on_lanes_equals_casadi():
 
 #: impacts from the first steps (a 3 cm initial deflection) and the collar's unbalance
 CONTACT = DynamicsOptions(t_end=0.4, initial_deflection=0.03, eccentricity=5e-3)
+#: the seed case on a basis of 6 modes (1 axial, 1 torsional, 2 lateral, 2 rigid): the lane
+#: kernels of 1, 4 and 8 lanes compile in 2.5-4.5 s each at -O3, against about 10 s on the full
+#: basis of 32 modes (the bits of a lane kernel against the virtual machine are a property of
+#: the code path, not of the model's size: the full basis is compared in
+#: test_lane_kernel_equals_the_casadi_kernel_bit_for_bit)
+SMALL_BASIS = Basis(axial=1, torsional=1, lateral=2, rigid=2)
 
 
 @pytest.fixture(scope="module")
 def seed_model():
     case = load_case("ritto2009")
+    return case, build_model(case)
+
+
+@pytest.fixture(scope="module")
+def small_model(seed_model):
+    case = seed_model[0].replace(basis=SMALL_BASIS)
     return case, build_model(case)
 
 
@@ -158,10 +176,11 @@ def _columns(sim, count):
 
 
 @pytest.fixture(scope="module")
-def contact_engines(seed_model):
-    """The impacts case: the kernel of 5 columns on CasADi's virtual machine and on 8 lanes
-    (one padded block), and lane kernels of 1 and 4 columns."""
-    case, mdl = seed_model
+def contact_engines(small_model):
+    """The impacts case on the small basis (:data:`SMALL_BASIS`): the kernel of 5 columns on
+    CasADi's virtual machine and on 8 lanes (one padded block), and lane kernels of 1 and 4
+    columns."""
+    case, mdl = small_model
     sim = simulator(case, CONTACT, model=mdl, compile_rollout=False)
     sys_, sym, setup = sim.system, sim.symbolic, sim.setup
     return sim, {
@@ -183,19 +202,24 @@ def _same_runs(a, b, j=slice(None), k=slice(None)):
 @needs_cc
 @pytest.mark.parametrize(
     "opts",
-    [DynamicsOptions(t_end=0.4, top_drive="soft")],
-    ids=["soft-top-drive"],
+    [dataclasses.replace(CONTACT, top_drive="soft")],
+    ids=["soft-top-drive-impacts"],
 )
 def test_lane_kernel_equals_the_casadi_kernel_bit_for_bit(seed_model, opts):
-    """A padded block (5 columns on 8 lanes): every series and metric of the same kernel on
-    CasADi's virtual machine, every bit."""
+    """The seed case on its full basis, a controlled (soft) top drive, impacts and the
+    collar's unbalance, a padded block (5 columns on 8 lanes): every series and metric of the
+    same kernel on CasADi's virtual machine, every bit."""
     sim, ref, new = _pair(seed_model, opts, 5, 8)
     P = _columns(sim, 5)
-    _same_runs(ref.run(P), new.run(P))
+    a = ref.run(P)
+    _same_runs(a, new.run(P))
+    assert np.nanmax(a.metrics["max_contact_force_n"]) > 1e3  # the impacts are there
 
 
 @needs_cc
 def test_lane_kernel_with_impacts_equals_the_casadi_kernel(contact_engines):
+    """The small basis (:data:`SMALL_BASIS`), impacts, 5 columns on 8 lanes: the virtual
+    machine's bits."""
     sim, eng = contact_engines
     assert eng[8].lanes == 8
     P = _columns(sim, 5)
@@ -269,7 +293,7 @@ def test_lane_code_that_does_not_compile_falls_back_to_casadi_code(seed_model, m
     monkeypatch.setenv("DRILLOPT_OPT_LEVEL", "-O0")
     # the seed case on a basis of 6 modes: its CasADi code compiles in a fraction of the full
     # basis' time (the fallback is the same); the setup on the virtual machine (no library)
-    case = seed_model[0].replace(basis=Basis(axial=1, torsional=1, lateral=2, rigid=2))
+    case = seed_model[0].replace(basis=SMALL_BASIS)
     sim = simulator(case, DynamicsOptions(t_end=0.1), compiler=None, compile_rollout=False)
     with caplog.at_level("WARNING"):
         eng = Engine(sim.system, sim.symbolic, sim.setup, 2, 10, ("rop",))
