@@ -11,12 +11,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from drillopt.dynamics.compile import find_compiler
 from drillopt.dynamics.simulation import simulator
 from drillopt.dynamics.system import N_PARAMETERS, DynamicsOptions
+from drillopt.io.case import Basis
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model
 
@@ -27,6 +30,22 @@ pytestmark = pytest.mark.usefixtures("private_codegen_cache")
 @pytest.fixture(scope="module")
 def seed():
     case = load_case("ritto2009")
+    return case, build_model(case)
+
+
+@pytest.fixture(scope="module")
+def small(seed):
+    """The seed case on a coarse mesh (13 elements: 10 pipe, 3 collar, against 42 + 14) and a
+    basis of 6 modes (1 axial, 1 torsional, 2 lateral, 2 rigid): the nonlinear forces loop over
+    the elements' Gauss points, so their code and their derivatives cost a quarter; for the
+    properties that do not depend on the model's size (energy conservation, AD against
+    differences)."""
+    case = seed[0]
+    case = case.replace(
+        sections=tuple(dataclasses.replace(s, elements=s.elements // 4) for s in case.sections),
+        basis=Basis(axial=1, torsional=1, lateral=2, rigid=2),
+    )
+    assert sum(s.elements for s in case.sections) == 13
     return case, build_model(case)
 
 
@@ -65,13 +84,15 @@ def _energy_run(seed, dt, nonlinear=True, t_end=8.0):
     return quad + T_h + U_h, quad
 
 
-def test_energy_conserved_with_nonlinear_forces(seed):
-    e2, quad2 = _energy_run(seed, 2e-3)
-    e1, _ = _energy_run(seed, 1e-3)
+def test_energy_conserved_with_nonlinear_forces(small):
+    """On the small model (fixture ``small``): 8 s at dt = 2 ms and 1 ms."""
+    e2, quad2 = _energy_run(small, 2e-3)
+    e1, _ = _energy_run(small, 1e-3)
     var2 = np.abs(e2 - e2[0]).max() / e2[0]
     var1 = np.abs(e1 - e1[0]).max() / e1[0]
     quad_var = np.abs(quad2 - quad2[0]).max() / e2[0]
-    # measured 5.9e-12 (2 ms), 1.6e-12 (1 ms); quadratic energy alone: 4.8e-5
+    # measured 1.5e-12 (2 ms), 3.7e-13 (1 ms); quadratic energy alone: 6.2e-5 (the seed's mesh
+    # and basis: 5.9e-12, 1.6e-12, 4.8e-5)
     assert var2 <= 1e-10
     # second order: halving dt divides the variation by about 4
     assert 2.5 <= var2 / var1 <= 6.0
@@ -79,10 +100,10 @@ def test_energy_conserved_with_nonlinear_forces(seed):
     assert quad_var >= 1e3 * var2
 
 
-def test_linear_energy_conserved_exactly_as_reference(seed):
+def test_linear_energy_conserved_exactly_as_reference(small):
     """Without the nonlinear forces the same start conserves the quadratic energy to
     round-off (the trapezoidal rule on a linear system), the baseline of the test above."""
-    e, _ = _energy_run(seed, 2e-3, nonlinear=False, t_end=2.0)
+    e, _ = _energy_run(small, 2e-3, nonlinear=False, t_end=2.0)
     assert np.abs(e - e[0]).max() / e[0] <= 1e-11
 
 
@@ -151,9 +172,10 @@ def test_compiled_equals_virtual_machine(seed):
         assert np.abs(a[k] - b[k]).max() <= 1e-15 * np.abs(b[k]).max(), k
 
 
-def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
+def test_optimiser_quantities_differentiate_through_nonlinear_rollout(small):
     """The scenario quantities' AD Jacobian (the optimiser's gradients) with the nonlinear
-    forces on, against central differences in f_c and Omega (virtual machine, short window)."""
+    forces on, against central differences in f_c and Omega (virtual machine, short window;
+    the small model of the fixture ``small``, 4 s of CPU against 16 s on the seed's mesh)."""
     from drillopt.dynamics.newmark import build_functions
     from drillopt.dynamics.system import reduced_system
     from drillopt.optim.quantities import (
@@ -164,7 +186,7 @@ def test_optimiser_quantities_differentiate_through_nonlinear_rollout(seed):
         sensitivity_function,
     )
 
-    case, model = seed
+    case, model = small
     opts = DynamicsOptions(t_end=0.4, start="steady", nonlinear=True, initial_deflection=0.02)
     rs = reduced_system(case, model.reduced, opts)
     sym = build_functions(rs)
