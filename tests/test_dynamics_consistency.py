@@ -34,6 +34,7 @@ from drillopt.dynamics.reference import NumpyReference
 from drillopt.dynamics.results import Result, stick_slip_metrics
 from drillopt.dynamics.simulation import SimulationError, simulate, simulator
 from drillopt.dynamics.system import N_PARAMETERS, P_INDEX, DynamicsOptions, reduced_system
+from drillopt.io.case import Basis
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model
 
@@ -107,9 +108,36 @@ class System:
         return self.rs.n
 
 
+#: a basis of 6 modes (1 axial, 1 torsional, 2 lateral, 2 rigid) for the compiled code that
+#: is not the production check of the seed case (test_compiled_rollout_is_bitwise_vm_and_cached):
+#: its rollout compiles in a fraction of the full basis' time, and the bits against the virtual
+#: machine are a property of the code path, not of the model's size
+SMALL_BASIS = Basis(axial=1, torsional=1, lateral=2, rigid=2)
+
+
+@pytest.fixture(scope="module")
+def small_case(case):
+    return case.replace(basis=SMALL_BASIS)
+
+
+@pytest.fixture(scope="module")
+def small_model(small_case):
+    return build_model(small_case)
+
+
 @pytest.fixture(scope="module")
 def systems(case, model):
     """systems(**options) -> System, built once per set of options."""
+    return _systems(case, model)
+
+
+@pytest.fixture(scope="module")
+def small_systems(small_case, small_model):
+    """systems on the small basis (:data:`SMALL_BASIS`)."""
+    return _systems(small_case, small_model)
+
+
+def _systems(case, model):
     cache: dict = {}
 
     def get(**kw) -> System:
@@ -358,7 +386,7 @@ def assert_bitwise(a: list[np.ndarray], b: list[np.ndarray]) -> None:
 
 
 @needs_compiler
-def test_compiled_rollout_is_bitwise_vm_and_cached(systems, monkeypatch, tmp_path):
+def test_compiled_rollout_is_bitwise_vm_and_cached(systems, small_systems, monkeypatch, tmp_path):
     monkeypatch.setenv("DRILLOPT_CACHE_DIR", str(tmp_path))
     # contact active: exercises the contact and bit-rock branches and the Newton iteration
     s = systems(initial_deflection=CONTACT_DEFLECTION)
@@ -378,27 +406,30 @@ def test_compiled_rollout_is_bitwise_vm_and_cached(systems, monkeypatch, tmp_pat
     assert again.compile_time_s == 0.0 and again.library == first.library
     assert_bitwise(outputs(again.function, args), vm)
 
-    # the same name, different code (another tolerance): a new cache entry
-    s2 = systems(initial_deflection=CONTACT_DEFLECTION, tol=1e-12)
+    # the same name, different code (another tolerance, on the small basis: a quarter of the
+    # full basis' compile): a new cache entry
+    s2 = small_systems(initial_deflection=CONTACT_DEFLECTION, tol=1e-12)
     roll2 = s2.sym.rollout(200)
+    args2 = [s2.x0, 0.0, s2.p, *s2.consts]
     assert roll2.name() == roll.name()
     other = compiled(roll2)
     assert other.backend == "compiled" and not other.cached and other.compile_time_s > 0
     assert other.library != first.library
     assert len(list(tmp_path.glob("*/*.so"))) == 2
-    assert_bitwise(outputs(other.function, args), outputs(roll2, args))
+    assert_bitwise(outputs(other.function, args2), outputs(roll2, args2))
 
 
 @needs_compiler
-def test_a_lower_optimisation_level_gives_the_same_bits(systems, monkeypatch, tmp_path):
+def test_a_lower_optimisation_level_gives_the_same_bits(small_systems, monkeypatch, tmp_path):
     """``$DRILLOPT_OPT_LEVEL`` (-O1 for most of the test session, tests/conftest.py; this module
     keeps the default -O3) replaces -O3 in the flags, so in the cache key: the rollout with
     contact compiled at -O1 is another library, with the virtual machine's bits (IEEE semantics
-    at every level: -ffp-contract=off, no -ffast-math). Another value is refused by name."""
+    at every level: -ffp-contract=off, no -ffast-math). Another value is refused by name. On
+    the small basis (:data:`SMALL_BASIS`)."""
     from drillopt.dynamics.compile import CFLAGS, compiler_flags
 
     monkeypatch.setenv("DRILLOPT_CACHE_DIR", str(tmp_path))
-    s = systems(initial_deflection=CONTACT_DEFLECTION)
+    s = small_systems(initial_deflection=CONTACT_DEFLECTION)
     roll = s.sym.rollout(200)
     args = [s.x0, 0.0, s.p, *s.consts]
     monkeypatch.delenv("DRILLOPT_OPT_LEVEL", raising=False)
@@ -423,8 +454,10 @@ def short_options():
 
 
 @pytest.fixture(scope="module")
-def vm_result(case, model, short_options):
-    return simulate(case, short_options, model=model, compiler=None, keep_states=True)
+def vm_result(small_case, small_model, short_options):
+    """The short run with contact on the small basis (:data:`SMALL_BASIS`), on the virtual
+    machine."""
+    return simulate(small_case, short_options, model=small_model, compiler=None, keep_states=True)
 
 
 def assert_same_dataset(a: xr.Dataset, b: xr.Dataset) -> None:
@@ -434,7 +467,13 @@ def assert_same_dataset(a: xr.Dataset, b: xr.Dataset) -> None:
 
 
 @needs_compiler
-def test_simulate_backends_agree_bitwise(case, model, short_options, vm_result, monkeypatch):
+def test_simulate_backends_agree_bitwise(
+    small_case, small_model, short_options, vm_result, monkeypatch
+):
+    """simulate() compiled (the small basis: the full basis' rollout is compared bit for bit
+    in test_compiled_rollout_is_bitwise_vm_and_cached), on the virtual machine, and with
+    compiling switched off: the same dataset, every bit."""
+    case, model = small_case, small_model
     assert vm_result.attrs["backend"] == "vm"
     res = simulate(case, short_options, model=model, compiler="auto", keep_states=True)
     assert res.attrs["backend"] == "compiled"
@@ -450,7 +489,9 @@ def test_simulate_backends_agree_bitwise(case, model, short_options, vm_result, 
     assert_same_dataset(res.dataset, vm_result.dataset)
 
 
-def test_failing_compiler_falls_back_to_vm(systems, case, model, short_options, vm_result, caplog):
+def test_failing_compiler_falls_back_to_vm(
+    systems, small_case, small_model, short_options, vm_result, caplog
+):
     s = systems()
     roll = s.sym.rollout(50)
     cf = compiled(roll, compiler="/bin/false")
@@ -461,7 +502,9 @@ def test_failing_compiler_falls_back_to_vm(systems, case, model, short_options, 
     assert cf.backend == "vm" and "No such file" in cf.reason
     assert compiled(roll, compiler=None).backend == "vm"
 
-    res = simulate(case, short_options, model=model, compiler="/bin/false", keep_states=True)
+    res = simulate(
+        small_case, short_options, model=small_model, compiler="/bin/false", keep_states=True
+    )
     assert res.attrs["backend"] == "vm"
     assert_same_dataset(res.dataset, vm_result.dataset)
 
