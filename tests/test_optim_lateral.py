@@ -33,6 +33,10 @@ STUDY_FILE = Path(__file__).resolve().parents[1] / "studies" / "robust_vs_nomina
 T_END = 1.0
 LATERAL = (CONTACT_FORCE.name, VON_MISES.name)
 
+#: every run on the virtual machine (tests/conftest.py): the simulator's kernel too, which
+#: compiled otherwise (about 8 s of CPU from an empty cache) for the 1 s runs the checks compare
+pytestmark = pytest.mark.usefixtures("virtual_machine")
+
 
 @pytest.fixture(scope="module")
 def unbalanced():
