@@ -1,7 +1,8 @@
 """The optimiser's top-drive side (docs/optimization.md "Limits" and "Decision variables"): the
 top-drive torque, power and MSE quantities against the run's metrics, their limit kinds, the
 top drive's gains as decisions in study files, and the evaluator's gradients along the gains
-against finite differences."""
+against finite differences. On CasADi's virtual machine (tests/conftest.py): the runs are short
+and the checks compare code paths, not compiled code."""
 
 from __future__ import annotations
 
@@ -30,6 +31,9 @@ METRIC = {
     "mse": "mean_mse_pa",
     "rop": "mean_rop_m_per_s",
 }
+
+#: every run on the virtual machine, worker processes included (tests/conftest.py)
+pytestmark = pytest.mark.usefixtures("virtual_machine")
 
 
 @pytest.fixture(scope="module")
