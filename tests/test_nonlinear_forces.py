@@ -3,7 +3,7 @@
 - the CasADi energies equal the brute-force NumPy energies (displacement field -> complex-step
   grad p -> Green-Lagrange -> polar quadrature of the section), to round-off;
 - the CasADi forces equal finite differences of the NumPy energies (strain: gradient; kinetic:
-  Lagrange's equations), step studies;
+  Lagrange's equations, a step study);
 - their linear parts vanish at rest and, with the consistent kinematics, at any rigid spin (the
   only linear term left about the spin is the skew gyroscopic matrix); the seed's literal
   kinematics leaves a spurious stiffness there and is not invariant under rigid rotations;
@@ -133,8 +133,12 @@ def test_strain_force_equals_fd_of_numpy_energy(seed, kinematics):
     for d in dirs:
         d = d / np.linalg.norm(d) * np.linalg.norm(q)
         exact = -float(f_se @ d)
+        # one step, h = 1e-4 (of |q|): the best of the study 1e-2, 1e-3, 1e-4 in every case
+        # (the truncation error falls as h^2 to it: measured 2e-8 .. 6e-8 relative with the
+        # consistent kinematics, 7e-13 .. 6e-9 with the seed's), each step costing two
+        # evaluations of the NumPy energy (0.4-0.6 s)
         best, errs = _best_fd_error(
-            exact, lambda h, d=d: (U_h(q + h * d) - U_h(q - h * d)) / (2 * h), [1e-2, 1e-3, 1e-4]
+            exact, lambda h, d=d: (U_h(q + h * d) - U_h(q - h * d)) / (2 * h), [1e-4]
         )
         scale = max(abs(exact), 1e-12)
         assert best <= 1e-6 * scale, (exact, errs)
