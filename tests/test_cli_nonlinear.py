@@ -128,22 +128,31 @@ def test_simulate_nonlinear_compiled(tmp_path, capsys, linear_report):
     assert opts["nonlinear"] is True and opts["kinematics"] == "consistent"
 
 
-def test_simulate_nonlinear_vm_with_seed_kinematics(capsys):
-    out = _simulate_json(capsys, ["ritto2009", "--nonlinear", "--kinematics", "seed", *VM])
+@pytest.fixture(scope="module")
+def seed_kinematics_report():
+    """The run with --nonlinear --kinematics seed on the built-in case, on the virtual machine
+    (one build and run for the tests that read it)."""
+    return _run_quiet(
+        ["simulate", "ritto2009", "--nonlinear", "--kinematics", "seed", *VM, "--json"]
+    )
+
+
+def test_simulate_nonlinear_vm_with_seed_kinematics(seed_kinematics_report):
+    out = seed_kinematics_report
     assert out["nonlinear_forces"] is True
     assert out["kinematics"] == "seed"
     assert out["backend"] == "vm"
     _assert_finite(out)
 
 
-def test_case_file_turns_the_forces_on(tmp_path, capsys):
+def test_case_file_turns_the_forces_on(tmp_path, capsys, seed_kinematics_report):
     path = _case_file(tmp_path, "on", {"nonlinear_forces": True, "kinematics": "seed"})
     out = _simulate_json(capsys, [path, *VM])
     assert out["nonlinear_forces"] is True
     assert out["kinematics"] == "seed"
     _assert_finite(out)
     # the same run as the flags on the built-in case
-    flags = _simulate_json(capsys, ["ritto2009", "--nonlinear", "--kinematics", "seed", *VM])
+    flags = seed_kinematics_report
     for key in (*FINITE, "max_iterations", "hook_load_n"):
         assert out[key] == flags[key], key
 
