@@ -2,11 +2,11 @@
 kernel with a run's own matrices against the NumPy reference, and Monte Carlo over them.
 
 One kernel is compiled: the states-kept batch of one with the dense constants, against the NumPy
-reference (the compiled path of a run's own matrices). The other runs (0.4 s of simulated time)
-check that two paths give the same numbers (the dense and sparse constants, 1 or 2 workers) and
-are on CasADi's virtual machine, whose bits the compiled kernels equal
-(tests/test_dynamics_consistency.py, tests/test_lane_kernel.py): 0.1 s a run there, against
-about 14 s of compiling each of the two kernels they needed.
+reference (the compiled path of a run's own matrices; the seed case on a basis of 6 modes). The
+other runs (0.4 s of simulated time) check that two paths give the same numbers (the dense and
+sparse constants, 1 or 2 workers) and are on CasADi's virtual machine, whose bits the compiled
+kernels equal (tests/test_dynamics_consistency.py, tests/test_lane_kernel.py): 0.1 s a run
+there, against about 14 s of compiling each of the two kernels they needed.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import pytest
 from drillopt.dynamics.reference import NumpyReference
 from drillopt.dynamics.simulation import simulator
 from drillopt.dynamics.system import DynamicsOptions
+from drillopt.io.case import Basis
 from drillopt.io.casefile import load_case
 from drillopt.uq.inputs import matrix_blocks, realisation_matrices, uncertain_inputs
 from drillopt.uq.montecarlo import run_montecarlo
@@ -36,11 +37,24 @@ def sim(case):
     return simulator(case, OPTS, compile_rollout=False)
 
 
-@pytest.fixture(scope="module")
-def nominal(sim):
+def _nominal(sim):
     p = sim.parameters(hook_load_deviation=2e3)
     ref = NumpyReference(sim.system, p)
     return p, ref.M, ref.C, ref.K
+
+
+@pytest.fixture(scope="module")
+def nominal(sim):
+    return _nominal(sim)
+
+
+@pytest.fixture(scope="module")
+def small_sim(case):
+    """The seed case on a basis of 6 modes (1 axial, 1 torsional, 2 lateral, 2 rigid), for the
+    compiled kernel: it compiles in a fraction of the full basis' time (about 14 s of CPU
+    there), on the same code path (the constants of a run's own matrices)."""
+    small = case.replace(basis=Basis(axial=1, torsional=1, lateral=2, rigid=2))
+    return simulator(small, OPTS, compile_rollout=False)
 
 
 def test_entry_and_errors():
@@ -96,10 +110,13 @@ def test_realisations_average_to_the_nominal(nominal):
     assert np.all(draws[:, ~live] == M[~live])
 
 
-def test_kernel_with_own_matrices_against_numpy(sim, nominal):
+def test_kernel_with_own_matrices_against_numpy(small_sim):
     """A run with its own random matrices: the compiled kernel (NumPy setup of the constants)
-    against the NumPy reference's rollout with the same matrices, 150 steps, 1e-10."""
-    p, M, C, K = nominal
+    against the NumPy reference's rollout with the same matrices, 150 steps, 1e-10 (the small
+    basis of ``small_sim``)."""
+    sim = small_sim
+    p, M, C, K = _nominal(sim)
+    assert len(matrix_blocks(M, C, K)) >= 3  # axial, torsional and lateral blocks
     mats = realisation_matrices(0.42, DELTAS, M, C, K)
     eng = sim.engine(True)
     run = eng.run(p[None, :], n_steps=150, matrices=mats)
