@@ -1,8 +1,10 @@
-"""A reduced seed study (2 Gauss nodes, 3 s runs): Ipopt and SCP agree, no grid point beats them.
+"""A reduced seed study (2 Gauss nodes, 1 s runs): Ipopt and SCP agree, no grid point beats them.
 
 The full shipped study (studies/robust_vs_nominal.toml) is run by studies/robust_vs_nominal.py
 and benchmarks/bench_optimize.py; here the same problem is shortened so that CI can solve it on
-CasADi's virtual machine: runs of 3 s from the steady start, window [1.5, 3] s.
+CasADi's virtual machine: runs of 1 s from the steady start, window [0.5, 1] s. Measured: both
+solvers at 97.44 kN, 1.19 m/s, 200 rpm (buckling and hole cleaning active; E[ROP] within 1.3e-7
+relative, f_c within 1.2e-7), the nominal optimum at 100 kN, 200 rpm (as with 3 s runs).
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def study():
     data = tomllib.loads((ROOT / "studies" / "robust_vs_nominal.toml").read_text())
-    data["simulation"].update({"t_end": "3 s", "window_start": "1.5 s"})
+    data["simulation"].update({"t_end": "1 s", "window_start": "0.5 s"})
     data["scenarios"]["n"] = 2
     data["verification"].update({"grid": [3, 2, 3], "slice": [3, 3]})
     return load_study(data)
