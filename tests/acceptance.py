@@ -169,13 +169,21 @@ def commands(folder: Path, full: bool) -> dict[str, list[str]]:
     return cmds
 
 
-def capture(exe: str, full: bool, only: list[str] | None = None) -> dict[str, Any]:
+def capture(
+    exe: str, full: bool, only: list[str] | None = None, compile: bool = True
+) -> dict[str, Any]:
+    """The fingerprint of the commands (``only`` those named); ``compile=False`` runs them on
+    CasADi's virtual machine (``DRILLOPT_NO_COMPILE=1``), whose numbers are the compiled
+    kernels' bit for bit (tests/test_dynamics_consistency.py, tests/test_lane_kernel.py) and
+    whose name, the volatile ``backend``, the fingerprint leaves out."""
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         # the caller's code cache if it names one (the test session's), else a fresh one
         cache = os.environ.get("DRILLOPT_CACHE_DIR") or str(folder / "codegen")
         env = dict(os.environ, DRILLOPT_CACHE_DIR=cache, MPLBACKEND="Agg")
         env.pop("DRILLOPT_NO_COMPILE", None)
+        if not compile:
+            env["DRILLOPT_NO_COMPILE"] = "1"
         out = {}
         for name, args in commands(folder, full).items():
             if only and name not in only:

@@ -2,8 +2,11 @@
 
 ``tests/acceptance.py`` fingerprints the ``drillopt`` console script (every key and value of
 its JSON, timings and paths left out); ``tests/data/acceptance_reference.json`` was taken of
-the code before the package was re-laid out by stage. The quick commands run in the suite; the
-optimiser's (about 2 minutes) and the shipped robust study's (about 10 minutes) are marked slow
+the code before the package was re-laid out by stage. The quick commands run in the suite, on
+CasADi's virtual machine (``DRILLOPT_NO_COMPILE=1``: 18 s of CPU from an empty code cache, where
+compiling their kernels and running them took 37 s), which gives the compiled kernels' numbers
+bit for bit (tests/test_dynamics_consistency.py, tests/test_lane_kernel.py); the optimiser's
+(about 2 minutes) and the shipped robust study's (about 10 minutes), compiled, are marked slow
 (``pytest -m slow``).
 """
 
@@ -35,8 +38,8 @@ pytestmark = pytest.mark.skipif(EXE is None, reason="the drillopt console script
 RTOL = 1e-9
 
 
-def _check(names: list[str], full: bool = False) -> None:
-    now = acceptance.capture(EXE, full=full, only=names)
+def _check(names: list[str], full: bool = False, compile: bool = True) -> None:
+    now = acceptance.capture(EXE, full=full, only=names, compile=compile)
     assert sorted(now) == sorted(names)
     diffs = acceptance.differences({k: REFERENCE[k] for k in names}, now, rtol=RTOL)
     assert not diffs, diffs[:20]
@@ -66,8 +69,8 @@ def test_the_comparison_sees_a_change():
 @pytest.mark.parametrize("name", QUICK)
 def test_quick_commands_unchanged(name):
     """One quick command per test (each a process of its own), so that the workers of
-    pytest-xdist share them."""
-    _check([name])
+    pytest-xdist share them); on the virtual machine (module docstring)."""
+    _check([name], compile=False)
 
 
 @pytest.mark.slow
