@@ -54,6 +54,7 @@ shared by every test through the module's code cache (the same generated code).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from pathlib import Path
 from types import SimpleNamespace
@@ -600,8 +601,11 @@ FORMULATIONS = {
 }
 
 
+@functools.cache
 def short_study(rule: str, sigma: str | None = None):
-    """The shipped study, shortened: 4 s runs with the window [2, 4] s and 3 scenarios."""
+    """The shipped study, shortened: 4 s runs with the window [2, 4] s and 3 scenarios. Loaded
+    once per (rule, sigma) in the module (a Study is frozen; its loading builds the model and
+    the critical-force fit, about 1.5 s)."""
     data = tomllib.loads(STUDY_FILE.read_text(encoding="utf-8"))
     data["simulation"].update(t_end=f"{T_END} s", window_start=f"{T_A} s")
     data["scenarios"].update(rule=rule, n=3)
@@ -1006,17 +1010,25 @@ class _LoadedStudy:
         return getattr(self._study, name)
 
 
-def test_evaluation_shares_the_model_and_critical_force_of_the_study(model):
+@pytest.fixture(scope="module")
+def short_crit(model):
+    """The critical-force fit of the short Gauss study's flow range, [0, 1.05 U_max], built
+    from the module's model (not the one the study's loading built)."""
+    study = short_study("gauss")
+    return CriticalBitForce(model, study.inlet_velocity.upper * CRITICAL_FLOW_MARGIN)
+
+
+def test_evaluation_shares_the_model_and_critical_force_of_the_study(model, short_crit):
     """The evaluator and the out-of-sample check use the study's model and f_c,cr when its
     loading built them (one model, one fit for validation and evaluation), and otherwise build
     the same fit: over [0, 1.05 U_max], bit for bit."""
     study = short_study("gauss")
-    u_max = study.inlet_velocity.upper * CRITICAL_FLOW_MARGIN
-    crit = CriticalBitForce(model, u_max)
+    crit = short_crit
+    assert crit.u_max == study.inlet_velocity.upper * CRITICAL_FLOW_MARGIN
     loaded = _LoadedStudy(study, model, crit)
     assert study_model(loaded) is model
     assert study_critical_bit_force(loaded) is crit
-    ev = ScenarioEvaluator.from_study(loaded, nominal=True, compiler=None)
+    ev = ScenarioEvaluator.from_study(loaded, nominal=True, compiler=None, derivatives=False)
     assert ev.model is model and ev.crit is crit
     e = ev.evaluate(study.start_point(), derivatives=False)
     assert e.critical_bit_force == crit(float(study.start_point()[1]))
@@ -1029,11 +1041,11 @@ def test_evaluation_shares_the_model_and_critical_force_of_the_study(model):
     assert study_model(bare) is not model
 
 
-def test_a_changed_study_does_not_reuse_a_stale_model_or_fit(model):
+def test_a_changed_study_does_not_reuse_a_stale_model_or_fit(model, short_crit):
     """A study changed after loading (another case, a wider flow range) gets its own model and
     fit instead of the ones its loading built."""
     study = short_study("gauss")
-    crit = CriticalBitForce(model, study.inlet_velocity.upper * CRITICAL_FLOW_MARGIN)
+    crit = short_crit
     other_case = dataclasses.replace(
         study.case, fluid=dataclasses.replace(study.case.fluid, density=1300.0)
     )
