@@ -9,8 +9,8 @@ References used below, one per test group:
 3. the discrete energy balance of Newmark's average-acceleration rule (trapezoidal rule):
    E_{n+1} - E_n = -h v_mid^T C v_mid exactly for a linear system, and the free decay of a
    Rayleigh-damped mode;
-4. a lumped torsional pendulum with the same bit-rock law integrated by SciPy (Radau, rtol
-   1e-10), against the FE model of a string built to be that pendulum;
+4. a lumped torsional pendulum with the same bit-rock law integrated by SciPy (LSODA, rtol
+   1e-12), against the FE model of a string built to be that pendulum;
 5. the hook-load deviation: WOB = f_c - dW;
 6. sanity of the seed case (docs/model.md section 6: lumped severity 0.95 at 100 kN / 100 rpm).
 
@@ -603,8 +603,11 @@ def lumped_parameters(case, wob: float, corrected: bool) -> tuple[float, float, 
 
 def lumped_bit_speed(case, wob: float, omega: float, t: np.ndarray, corrected: bool):
     """J th'' = k (Omega t - th) + t_bit(rop, th'), m rop' = f_bit(rop, th') + f_c, from the seed
-    start (th = 0, th' = Omega, rop = steady_rop(f_c, Omega)); Radau (the axial equation is stiff:
-    1 / (a2 Z^2 m) ~ 1e3 1/s), rtol 1e-10."""
+    start (th = 0, th' = Omega, rop = steady_rop(f_c, Omega)); LSODA (the axial equation is
+    stiff: 1 / (a2 Z^2 m) ~ 1e3 1/s; LSODA switches to its stiff method), rtol 1e-12. Against
+    Radau at rtol 1e-12 (3.3 s a solve in stick-slip, against 0.44 s): bit speeds within
+    9e-10 Omega (stick-slip) and 2.4e-9 Omega (smooth), measured on every variant below, far
+    below the 2e-6 Omega of the closest comparison."""
     br = case.bit_rock
     law = (br.a1, br.a2, br.a3, br.a4, br.a5, br.regularisation)
     k, J, m = lumped_parameters(case, wob, corrected)
@@ -630,9 +633,9 @@ def _lumped_solution(k, J, m, law, wob, omega, t_bytes) -> np.ndarray:
         rhs,
         (t[0], t[-1]),
         [0.0, omega, rop0],
-        method="Radau",
+        method="LSODA",
         t_eval=t,
-        rtol=1e-10,
+        rtol=1e-12,
         atol=[1e-12, 1e-10, 1e-14],
     )
     assert sol.success
