@@ -47,14 +47,16 @@ def test_very_high_gains_reproduce_the_ideal_top_drive(seed):
     controlled top's speed error is of order 1 / k_p).
 
     The gains are the run's parameters (the tuning only gives their defaults), on the soft top
-    drive of the case's rig, whose compiled kernel other tests share; its motor torque (at most
-    11.7 kN m here) stays below the saturation's knee, where the saturation is the identity:
-    the runs are those of an unbounded motor."""
+    drive of the case's rig; its motor torque (at most 11.7 kN m here) stays below the
+    saturation's knee, where the saturation is the identity: the runs are those of an unbounded
+    motor. On CasADi's virtual machine: a run of these 20 s takes about 1 s there, where
+    compiling each of the two kernels takes about 5 s (the compiled kernels give the virtual
+    machine's bits: tests/test_dynamics_consistency.py, tests/test_lane_kernel.py)."""
     case, model = seed
     opts = DynamicsOptions(t_end=20.0)
-    ideal = simulate(case, opts, model=model)
+    ideal = simulate(case, opts, model=model, compiler=None)
     ctl = _controlled(case, tuning="soft")
-    sim = simulator(ctl, opts, model=model)
+    sim = simulator(ctl, opts, model=model, compiler=None)
     knee = SATURATION_KNEE * sim.system.top_drive.rated_torque
     w = ideal["bit_speed"]
     err = []
@@ -301,11 +303,13 @@ def test_the_integral_state_is_the_top_angle(seed):
 def test_mse_at_a_steady_point_is_teales(seed):
     """At 60 kN and 180 rpm (no stick-slip) from the exact steady state: the MSE series at t = 0
     is Teale's WOB / A + w TOB / (A ROP) of the steady bit-rock law to 1e-11, and the window's
-    energy per volume within 1e-4 of it (the run drifts by 4e-5 from the law's steady ROP)."""
+    energy per volume within 1e-4 of it (the run drifts by 4e-5 from the law's steady ROP).
+    On CasADi's virtual machine, as the module's other seed runs (a kernel of its own to
+    compile otherwise, about 5 s)."""
     case, model = seed
     f_c, omega = 60e3, 180 * RPM
     opts = DynamicsOptions(t_end=4.0, start="steady", steady_perturbation=0.0)
-    res = simulate(case, opts, bit_force=f_c, rotary_speed=omega, model=model)
+    res = simulate(case, opts, bit_force=f_c, rotary_speed=omega, model=model, compiler=None)
     br = case.bit_rock
     rop = steady_rop(f_c, omega, br.a1, br.a2, br.a3, br.regularisation)
     f_bit, t_bit = bit_rock(rop, omega, br.a1, br.a2, br.a3, br.a4, br.a5, br.regularisation)
