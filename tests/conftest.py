@@ -19,6 +19,15 @@ The order of a session (pytest-xdist): whole modules go to the workers, the long
 and a module's fixtures (its simulators, studies and compiled kernels) are built by one worker,
 not by both. Only the order and the split among workers change, not what runs; ``--dist`` with
 another mode than the default ``load`` keeps that mode.
+
+One BLAS thread per process: the session runs one pytest-xdist worker per core, and OpenBLAS
+(NumPy's and SciPy's) starts a thread per core in each, so the workers' dense eigenproblems
+competed for the cores (measured on 2 busy cores: an 800 x 800 ``eigh`` 2.4 s with OpenBLAS' 2
+threads, 0.14 s with one). ``OPENBLAS_NUM_THREADS``, ``OMP_NUM_THREADS`` and ``MKL_NUM_THREADS``
+are set to 1 (unless already set) when this file is loaded, before the workers start, so the
+workers and the processes the tests start read them; in the process of a ``-n 0`` session, where
+NumPy was loaded first, ``threadpoolctl`` sets the loaded libraries to one thread. The numbers do
+not depend on it beyond round-off.
 """
 
 from __future__ import annotations
@@ -28,8 +37,14 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from threadpoolctl import threadpool_limits
 
 from drillopt.dynamics.compile import find_compiler
+
+#: The thread-count variables of the BLAS and OpenMP libraries (module docstring)
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+for _name in BLAS_THREAD_VARIABLES:
+    os.environ.setdefault(_name, "1")
 
 
 def _test_cache() -> Path:
@@ -56,6 +71,14 @@ def optimisation_level(request):
             mp.delenv("DRILLOPT_OPT_LEVEL", raising=False)
         else:
             mp.setenv("DRILLOPT_OPT_LEVEL", TEST_OPT_LEVEL)
+        yield
+
+
+@pytest.fixture(scope="session", autouse=True)
+def single_blas_thread():
+    """One thread in every BLAS and OpenMP library this process has loaded (module
+    docstring); the counts are restored at the end of the session."""
+    with threadpool_limits(limits=1):
         yield
 
 
