@@ -22,17 +22,6 @@ from drillopt.optim.problem import ScenarioEvaluator, fatigue_runner
 from drillopt.optim.run import optimize, out_of_sample
 from drillopt.optim.studyfile import load_study, study_to_dict
 from drillopt.uq.montecarlo import MonteCarloStudy, run_montecarlo
-from tests._h1_blas import single_blas_thread
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_blas_thread():
-    """The module's dense linear algebra (the FE models' eigenproblems, the critical-force
-    fits) on one OpenBLAS thread (tests/_h1_blas.py: on a busy machine a fraction of the CPU
-    time of OpenBLAS' threads); worker processes keep their own."""
-    with single_blas_thread():
-        yield
-
 
 STUDY_FILE = Path(__file__).resolve().parents[1] / "studies" / "robust_vs_nominal.toml"
 T_END, WINDOW_START = 1.0, 0.5

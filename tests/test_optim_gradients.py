@@ -100,17 +100,6 @@ from drillopt.reduced.critical import CRITICAL_FLOW_MARGIN, CriticalBitForce
 from drillopt.reduced.model import build_model
 from drillopt.reduced.prestress import critical_bit_force
 from drillopt.uq.laws import HookLoadBeta
-from tests._h1_blas import single_blas_thread
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_blas_thread():
-    """The module's dense linear algebra (the FE models' eigenproblems, the critical-force
-    fits) on one OpenBLAS thread (tests/_h1_blas.py: on a busy machine a fraction of the CPU
-    time of OpenBLAS' threads); worker processes keep their own."""
-    with single_blas_thread():
-        yield
-
 
 EPS = np.finfo(float).eps
 RPM = 2.0 * math.pi / 60.0

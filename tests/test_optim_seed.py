@@ -20,17 +20,6 @@ from drillopt.optim.formulation import Formulation
 from drillopt.optim.problem import ScenarioEvaluator
 from drillopt.optim.run import grid_verification, optimize
 from drillopt.optim.studyfile import load_study
-from tests._h1_blas import single_blas_thread
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_blas_thread():
-    """The module's dense linear algebra (the FE models' eigenproblems, the critical-force
-    fits) on one OpenBLAS thread (tests/_h1_blas.py: on a busy machine a fraction of the CPU
-    time of OpenBLAS' threads); worker processes keep their own."""
-    with single_blas_thread():
-        yield
-
 
 if sys.version_info >= (3, 11):
     import tomllib

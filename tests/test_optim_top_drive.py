@@ -22,17 +22,6 @@ from drillopt.optim.run import case_with_gains, setpoint_dict
 from drillopt.optim.study import StudyError
 from drillopt.optim.studyfile import load_study, study_to_dict
 from drillopt.reduced.model import build_model
-from tests._h1_blas import single_blas_thread
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_blas_thread():
-    """The module's dense linear algebra (the FE models' eigenproblems, the critical-force
-    fits) on one OpenBLAS thread (tests/_h1_blas.py: on a busy machine a fraction of the CPU
-    time of OpenBLAS' threads); worker processes keep their own."""
-    with single_blas_thread():
-        yield
-
 
 STUDY_FILE = Path(__file__).resolve().parents[1] / "studies" / "robust_vs_nominal.toml"
 #: the run's metric of each quantity
