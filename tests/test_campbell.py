@@ -34,18 +34,9 @@ from drillopt.lateral import campbell, crossings, spinning_string, track_curves
 from drillopt.lateral.diagram import CampbellDiagram, CriticalSpeed
 from drillopt.reduced.modes import RIGID_FREQUENCY_HZ, compute_modes, reduce
 from drillopt.reduced.prestress import critical_bit_force
-from tests._h1_blas import single_blas_thread
 from tests.test_fe_analytic import seed_like_case, timoshenko_ss_frequency, tube_case
 
 TYPES = ("axial", "torsional", "lateral")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_blas_thread():
-    """The module's dense eigenproblems on one OpenBLAS thread (tests/_h1_blas.py: a fifth of
-    the CPU time on a busy machine)."""
-    with single_blas_thread():
-        yield
 
 
 @pytest.fixture(scope="module")

@@ -38,16 +38,6 @@ from drillopt.io.case import Basis, Borehole, Damping
 from drillopt.io.casefile import load_case
 from drillopt.reduced.model import build_model
 from drillopt.reduced.modes import system_matrices
-from tests._h1_blas import single_blas_thread
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_blas_thread():
-    """The module's dense linear algebra (the FE models' eigenproblems) on one OpenBLAS thread
-    (tests/_h1_blas.py: on a busy machine a fraction of the CPU time of OpenBLAS' threads)."""
-    with single_blas_thread():
-        yield
-
 
 RPM = 2 * math.pi / 60
 

@@ -24,16 +24,6 @@ from drillopt.optim.quantities import (
     sensitivity_function,
 )
 from drillopt.reduced.model import build_model
-from tests._h1_blas import single_blas_thread
-
-
-@pytest.fixture(scope="module", autouse=True)
-def one_blas_thread():
-    """The module's dense linear algebra (the FE models' eigenproblems) on one OpenBLAS thread
-    (tests/_h1_blas.py: on a busy machine a fraction of the CPU time of OpenBLAS' threads)."""
-    with single_blas_thread():
-        yield
-
 
 RPM = np.pi / 30
 
