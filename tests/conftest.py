@@ -130,32 +130,32 @@ def machine_compiler():
     return MACHINE_COMPILER
 
 
-#: The modules that take longest from an empty code cache, longest first (estimated on 2 cores
-#: after the plumbing modules moved to the virtual machine and the session to -O1: about 60 s
-#: down to 15 s of worker time each; the others take less and keep their order). Only the
-#: balance of the workers depends on this list: a stale one costs time, not results.
+#: The modules that take longest from an empty code cache, longest first (measured on 2 quiet
+#: cores after this session's cuts and the single BLAS thread: 46 s down to 8 s of worker time
+#: each; the others take less and keep their order). Only the balance of the workers depends on
+#: this list: a stale one costs time, not results.
 LONGEST_FIRST = (
     "test_optim_gradients.py",
     "test_montecarlo.py",
-    "test_lane_kernel.py",
-    "test_nonlinear_dynamics.py",
-    "test_acceptance.py",
-    "test_optim_fatigue.py",
-    "test_maxent.py",
     "test_dynamics_consistency.py",
-    "test_nonlinear_forces.py",
-    "test_dynamics_physics.py",
-    "test_randmat_runs.py",
-    "test_cli_optim.py",
-    "test_map.py",
-    "test_optim_top_drive.py",
-    "test_interrupts.py",
-    "test_api.py",
-    "test_uncertain_inputs.py",
-    "test_map_stresses.py",
     "test_cli_nonlinear.py",
+    "test_lane_kernel.py",
+    "test_acceptance.py",
+    "test_nonlinear_forces.py",
+    "test_interrupts.py",
+    "test_cli_optim.py",
+    "test_nonlinear_dynamics.py",
+    "test_dynamics_physics.py",
+    "test_map.py",
+    "test_parallel_optim.py",
+    "test_optim_fatigue.py",
+    "test_uncertain_inputs.py",
     "test_campbell.py",
     "test_cli_simulate.py",
+    "test_optim_top_drive.py",
+    "test_map_stresses.py",
+    "test_optim_seed.py",
+    "test_optim_lateral.py",
 )
 
 
