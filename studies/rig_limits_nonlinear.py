@@ -276,29 +276,24 @@ def table(summary: dict) -> str:
         cons = [summary.get("consistency", {}).get(p, {}).get(name) for p in probs]
         if not any(cons):
             continue
-        label = cons[0] if cons[0] else next(c for c in cons if c)
-        row(
-            f"{name} CVaR_{label['beta']:g}: in sample / out of sample [90 %]",
-            [
-                f"{c['in_sample_cvar']:.3f} / {c['out_of_sample_cvar']:.3f} "
-                f"[{c['out_of_sample_cvar_90'][0]:.3f}, {c['out_of_sample_cvar_90'][1]:.3f}]"
-                if c
-                else "-"
-                for c in cons
-            ]
-            + ["-"] * (len(cols) - len(probs)),
-        )
-        row(
-            f"{name} P(> {label['max']:g}): in sample / out of sample (+- s.e.)",
-            [
-                f"{c['in_sample_p_over_max']:.3f} / {c['out_of_sample_p_over_max']:.3f} "
-                f"+- {c['out_of_sample_p_standard_error']:.3f}"
-                if c
-                else "-"
-                for c in cons
-            ]
-            + ["-"] * (len(cols) - len(probs)),
-        )
+        label = next(c for c in cons if c)
+        for text, cell in (
+            (
+                f"{name} CVaR_{label['beta']:g}: in sample / out of sample [90 %]",
+                lambda c: (
+                    f"{c['in_sample_cvar']:.3f} / {c['out_of_sample_cvar']:.3f} "
+                    f"[{c['out_of_sample_cvar_90'][0]:.3f}, {c['out_of_sample_cvar_90'][1]:.3f}]"
+                ),
+            ),
+            (
+                f"{name} P(> {label['max']:g}): in sample / out of sample (+- s.e.)",
+                lambda c: (
+                    f"{c['in_sample_p_over_max']:.3f} / {c['out_of_sample_p_over_max']:.3f}"
+                    f" +- {c['out_of_sample_p_standard_error']:.3f}"
+                ),
+            ),
+        ):
+            row(text, [cell(c) if c else "-" for c in cons] + ["-"] * (len(cols) - len(probs)))
     row(
         "COBYQA evaluations, wall (s)",
         [

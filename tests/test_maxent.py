@@ -49,37 +49,34 @@ IDS = list(LAWS)
 ALL = {**LAWS, **SINGULAR}
 
 
-#: the densities and cdfs met by the quadratures, per law and point (:func:`memo_pdf`)
-_MEMO: dict[int, tuple[object, dict[float, float], dict[float, float]]] = {}
+#: the densities and cdfs met by the quadratures, per law, method and point (:func:`memo_pdf`)
+_MEMO: dict[tuple[int, str], tuple[object, dict[float, float]]] = {}
 
 
-def _memo(law):
-    entry = _MEMO.get(id(law))
-    if entry is None:  # the law is kept with its tables, so that its id is not reused
-        entry = _MEMO[id(law)] = (law, {}, {})
-    return entry
+def _remembered(law, method: str, x):
+    """``getattr(law, method)(x)``, remembered for a float x (:func:`memo_pdf`)."""
+    key = (id(law), method)
+    entry = _MEMO.get(key)
+    if entry is None:  # the law is kept with its table, so that its id is not reused
+        entry = _MEMO[key] = (law, {})
+    table = entry[1]
+    if type(x) is not float or x == 0.0:  # 0.0 and -0.0 are one key
+        return getattr(law, method)(x)
+    if x not in table:
+        table[x] = getattr(law, method)(x)
+    return table[x]
 
 
 def memo_pdf(law, x):
     """``law.pdf(x)``, remembered for a float x: the quadratures of this module evaluate the
     same laws at the same points (the same subintervals, the same Gauss-Kronrod nodes) again and
     again; the value is the one law.pdf gives, bit for bit."""
-    table = _memo(law)[1]
-    if type(x) is not float or x == 0.0:  # 0.0 and -0.0 are one key
-        return law.pdf(x)
-    if x not in table:
-        table[x] = law.pdf(x)
-    return table[x]
+    return _remembered(law, "pdf", x)
 
 
 def memo_cdf(law, x):
     """``law.cdf(x)``, remembered as :func:`memo_pdf`."""
-    table = _memo(law)[2]
-    if type(x) is not float or x == 0.0:  # 0.0 and -0.0 are one key
-        return law.cdf(x)
-    if x not in table:
-        table[x] = law.cdf(x)
-    return table[x]
+    return _remembered(law, "cdf", x)
 
 
 def expect(law, f, extra=()):

@@ -154,3 +154,53 @@ def test_the_nonlinear_quick_run(tmp_path):
         assert set(entry["in_sample"]["limits"]) == set(ON)
         assert entry["out_of_sample"]["completed"] == entry["out_of_sample"]["samples"]
     assert "active limits" in (out / "table.md").read_text()
+
+
+def test_the_scenarios_option_gives_a_rule_or_a_clear_error():
+    """``--scenarios RULE:N[:SEED]``: the seed of the study's rule when not given; a bad rule, a
+    count below 1 or a text that is not RULE:N names the option, the value and the form."""
+    from drillopt.optim.study import ScenarioRule
+
+    nl = _nonlinear_script()
+    default = ScenarioRule("gauss", 5, 1)
+    assert nl.parse_scenarios("sample:20", default) == ScenarioRule("sample", 20, 1)
+    assert nl.parse_scenarios("sample:8:3", default) == ScenarioRule("sample", 8, 3)
+    for bad in ("sample", "sample:x", "halton:4", "sample:0", "sample:4:-1", "sample:4:1:2"):
+        with pytest.raises(SystemExit, match=f"--scenarios: got '{bad}', expected"):
+            nl.parse_scenarios(bad, default)
+
+
+def test_in_sample_against_out_of_sample_measures():
+    """The consistency block: the in-sample CVaR and probability are the solve's report's; the
+    out-of-sample CVaR_0.9 of 10 equal-weight draws is the largest one (the tail mass 0.1 is one
+    draw), WOBmax divided by f_c,cr; the bootstrap interval holds it; P(> max) and its binomial
+    standard error from the draws."""
+    from drillopt.optim.studyfile import load_study
+
+    study = load_study(STUDY)
+    nl = _nonlinear_script()
+    wob = [80e3, 82e3, 85e3, 90e3, 95e3, 99e3, 101e3, 92e3, 88e3, 110e3]
+    entry = {
+        "in_sample": {
+            "limits": {
+                "buckling": {"measure": 0.97, "probability_over_max": 0.05},
+                "stick_slip": {"measure": 0.1, "probability_over_max": 0.0},
+            }
+        },
+        "out_of_sample": {
+            "wob_max_samples_n": wob,
+            "critical_bit_force_n": 100e3,
+            "severity_samples": [0.1] * 9 + [0.6],
+        },
+    }
+    out = nl.consistency(entry, study)
+    b = out["buckling"]
+    assert (b["in_sample_cvar"], b["in_sample_p_over_max"]) == (0.97, 0.05)
+    assert b["out_of_sample_cvar"] == pytest.approx(1.10, rel=1e-12)
+    lo, hi = b["out_of_sample_cvar_90"]
+    assert lo <= hi <= 1.10 + 1e-12 and lo >= 0.8
+    assert b["out_of_sample_p_over_max"] == pytest.approx(0.2)
+    assert b["out_of_sample_p_standard_error"] == pytest.approx((0.2 * 0.8 / 10) ** 0.5)
+    assert b["out_of_sample_draws"] == 10
+    s = out["stick_slip"]
+    assert s["out_of_sample_cvar"] == pytest.approx(0.6) and s["out_of_sample_p_over_max"] == 0.1
