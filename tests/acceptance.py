@@ -48,7 +48,14 @@ optimiser): new keys (the out-of-sample top-drive torque and power and their pro
 MSE, ``weight_n``, ``hook_load_law``), ``hook_load_n`` the model's hook load W - f_c (it was
 w_2 - f_c); every other value within 1e-9 relative, except the SCP solver's trust-region
 diagnostics of its last iterations (differences of nearly equal numbers, up to 6.2e-6
-relative), the solutions and E[ROP] within 1e-9.
+relative), the solutions and E[ROP] within 1e-9. The optimiser's commands and the shipped
+study's compare were taken again after issue 13 (the slow tier had not been run since): new keys
+(each limit's ``unit``, ``constraint_value`` and ``active``, the optima's ``active_limits``, the
+out-of-sample contact force and its probability; in the shipped compare also those of issues 12
+and 15 item 6, which the earlier retake had left out of it), the shipped compare's
+``hook_load_n`` the model's hook load (885.19 kN nominal, where it was w_0 = 978.00 kN, now in
+``hook_load_law``); every other value within 1e-9 relative, except the SCP diagnostics of its
+last iterations (up to 1.9e-7 relative); the same capture with one and with two BLAS threads.
 """
 
 from __future__ import annotations
