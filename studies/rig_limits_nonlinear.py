@@ -186,7 +186,9 @@ def consistency(entry: dict, study) -> dict:
     optimum (``entry``: :func:`drillopt.optim.run.optimum_entry`'s record): the solve's CVaR and
     P(g > max) over its scenarios, the out-of-sample set's CVaR_beta (the discrete CVaR of
     equal-weight samples, :func:`drillopt.optim.risk.cvar`) with a percentile-bootstrap 90 %
-    interval, and its P(g > max) with the binomial standard error."""
+    interval (``scipy.stats.bootstrap``), and its P(g > max) with the binomial standard error."""
+    from scipy.stats import bootstrap
+
     from drillopt.optim.risk import cvar
 
     ins, oos = entry["in_sample"], entry["out_of_sample"]
@@ -200,7 +202,15 @@ def consistency(entry: dict, study) -> dict:
         if per_fcr:
             g = g / oos["critical_bit_force_n"]
         w = np.full(g.size, 1.0 / g.size)
-        boot = [cvar(g[rng.integers(0, g.size, g.size)], w, lim.beta) for _ in range(BOOTSTRAP)]
+        boot = bootstrap(
+            (g,),
+            lambda x, beta=lim.beta: cvar(x, np.full(x.size, 1.0 / x.size), beta),
+            vectorized=False,
+            n_resamples=BOOTSTRAP,
+            confidence_level=0.9,
+            method="percentile",
+            random_state=rng,
+        ).confidence_interval
         p = float(np.mean(g > lim.max))
         out[name] = {
             "beta": lim.beta,
@@ -208,7 +218,7 @@ def consistency(entry: dict, study) -> dict:
             "in_sample_cvar": ins["limits"][name]["measure"],
             "in_sample_p_over_max": ins["limits"][name]["probability_over_max"],
             "out_of_sample_cvar": cvar(g, w, lim.beta),
-            "out_of_sample_cvar_90": [float(v) for v in np.percentile(boot, [5, 95])],
+            "out_of_sample_cvar_90": [float(boot.low), float(boot.high)],
             "out_of_sample_p_over_max": p,
             "out_of_sample_p_standard_error": float(np.sqrt(p * (1 - p) / g.size)),
             "out_of_sample_draws": int(g.size),
