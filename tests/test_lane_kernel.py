@@ -52,18 +52,23 @@ SERIES = (
 )
 
 
-def _lanes_external(fun: ca.Function, lanes: int) -> ca.Function:
+def _lanes_external(
+    fun: ca.Function, lanes: int, shared: frozenset[int] = frozenset(), hoist: bool = True
+) -> ca.Function:
     """``fun`` on ``lanes`` lanes as a compiled Function: inputs and outputs lanes x nnz (so
-    that CasADi's column-major layout is the lane layout, nonzero k of lane l at k L + l)."""
-    ins = [ca.MX.sym(f"i{i}", lanes, fun.nnz_in(i)) for i in range(fun.n_in())]
+    that CasADi's column-major layout is the lane layout, nonzero k of lane l at k L + l); the
+    ``shared`` inputs 1 x nnz (once for every lane)."""
+    ins = [
+        ca.MX.sym(f"i{i}", 1 if i in shared else lanes, fun.nnz_in(i)) for i in range(fun.n_in())
+    ]
     outs = [ca.MX.zeros(lanes, fun.nnz_out(i)) for i in range(fun.n_out())]
-    name = f"lanes_{fun.name()}_{lanes}"
+    name = f"lanes_{fun.name()}_{lanes}_{'h' if hoist else 'n'}"
     sig = ca.Function(name, ins, outs)
     code = "\n".join(
         [
             "#include <math.h>",
             f"#define L {lanes}",
-            lane_function(fun, "body"),
+            lane_function(fun, "body", shared, hoist),
             '__attribute__((visibility("default")))',
             f"int {name}(const double** arg, double** res, long long* iw, double* w, int m)",
             "{ body(arg, res); return 0; }",
@@ -130,6 +135,26 @@ def test_every_operation_on_lanes_equals_casadi():
         for lane, (a, b) in enumerate(chunk):
             ref = np.array(fun(a, b)).ravel()
             assert np.array_equal(got[lane], ref, equal_nan=True), (a, b, got[lane], ref)
+
+
+@needs_cc
+@pytest.mark.parametrize("hoist", [True, False])
+def test_shared_inputs_hoisted_or_read_in_the_loop_equal_casadi(hoist):
+    """A shared sparse matrix times per-lane vectors, and a select decided by a shared value
+    (the two cases behind ``hoist``, lanes.lane_function): on 4 lanes against CasADi's virtual
+    machine, bit for bit, the shared inputs read before the loop or inside it."""
+    rng = np.random.default_rng(5)
+    sp = ca.Sparsity.lower(5)
+    A, x, c = ca.SX.sym("A", sp), ca.SX.sym("x", 5), ca.SX.sym("c")
+    fun = ca.Function("mv", [A, x, c], [ca.mtimes(A, x) + ca.if_else(c > 0, x, -2 * x)])
+    ext = _lanes_external(fun, 4, frozenset({0, 2}), hoist)
+    a = rng.normal(size=sp.nnz())
+    X = rng.normal(size=(4, 5))
+    for cv in (1.0, -1.0):
+        got = np.array(ext(a[None, :], X, cv))
+        for lane in range(4):
+            ref = np.array(fun(ca.DM(sp, a), X[lane], cv)).ravel()
+            assert np.array_equal(got[lane], ref), (hoist, cv, lane)
 
 
 #: impacts from the first steps (a 3 cm initial deflection) and the collar's unbalance

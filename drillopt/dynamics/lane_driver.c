@@ -9,6 +9,10 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
   double ERR[L], DONE[L], ITS[L], CONV[L], S[L], LAM[L], X1[N3*L];
   double LAT[NN*L], FN[NN*L], MLAT[L], MFN[L];
   double OBS[N_SCALAR][L];
+  /* the time and the control vector once per lane for lane_observe: GCC 12 does not vectorise
+   * a select whose condition is loop-invariant, as it would be of values shared by the lanes */
+  double T1[L], CTL[4*L];
+  for (int i = 0; i < 4; ++i) for (int l = 0; l < L; ++l) CTL[i*L+l] = arg[5][i];
   const double t0 = arg[3][0];
   for (int b0 = 0; b0 < NB; b0 += L) {
     /* the last block is padded with copies of its last column (results dropped) */
@@ -73,13 +77,10 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
       for (int l = 0; l < L; ++l) CONV[l] = (DONE[l] != 0 && ALIVE[l] != 0) ? 1.0 : 0.0;
       {
         /* every lateral coordinate exactly zero: the lateral outputs are exactly zero */
-        double mx = -INFINITY;
+        double nonzero = 0;
         for (int j = 0; j < N_LAT; ++j)
-          for (int l = 0; l < L; ++l) {
-            double v = fabs(X1[LAT_COLS[j]*L+l]);
-            mx = (v > mx || mx != mx) ? v : mx;
-          }
-        if (N_LAT == 0 || mx == 0) {
+          for (int l = 0; l < L; ++l) nonzero += (X1[LAT_COLS[j]*L+l] != 0) ? 1. : 0.;
+        if (nonzero == 0) {
           memset(LAT, 0, sizeof(LAT));
           memset(FN, 0, sizeof(FN));
           memset(MLAT, 0, sizeof(MLAT));
@@ -91,7 +92,8 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
         }
       }
       {
-        const double* a[] = {X1, X, LAM, ITS, CONV, ALIVE, &t1, PP, arg[5], ACC, MLAT, MFN};
+        for (int l = 0; l < L; ++l) T1[l] = t1;
+        const double* a[] = {X1, X, LAM, ITS, CONV, ALIVE, T1, PP, CTL, ACC, MLAT, MFN};
         double* o[3 + N_SCALAR] = {XK, ALIVE1, ACC1};
         for (int j = 0; j < N_SCALAR; ++j) o[3 + j] = OBS[j];
         lane_observe(a, o);

@@ -61,8 +61,11 @@ from drillopt.dynamics.system import N_PARAMETERS, ReducedSystem
 from drillopt.dynamics.topdrive import controller_terms, controller_torque
 
 #: flags added to the compiler's for the lane kernel: sqrt without errno (vectorisable; the
-#: values are the same)
-LANE_FLAGS = ("-fno-math-errno",)
+#: values are the same), and no floating-point traps, without which GCC does not if-convert
+#: the selects of the correction and the observation (an operation it has sunk into one arm
+#: "could trap"), so does not vectorise them (the values are the same: only the exceptions'
+#: flags may differ; bit-identical, tests/test_lane_kernel.py)
+LANE_FLAGS = ("-fno-math-errno", "-fno-trapping-math")
 #: and for GCC: the vectoriser's dependence analysis over the whole loop body (it gives up at
 #: 1000 data references by default), and no RTL combine pass, which on the long straight-line
 #: loops of the lane code took two thirds of the compile time (the seed kernel 9.5 -> 3.3 s;
@@ -151,8 +154,13 @@ SHARED = {
     "measure": set(),
     "post": {7},
     "lateral": set(),
-    "observe": {6, 8},
+    "observe": set(),
 }
+#: the lane functions whose shared inputs are read where they are used, not hoisted before
+#: the loop over the lanes (:func:`~drillopt.dynamics.lanes.lane_function`): the predictor's
+#: three sparse matrix-vector products (876 matrix entries in the seed case; hoisted, GCC spills
+#: them as vectors: lane_pre took 2 times as long, benchmarks/bench_throughput.py)
+NOT_HOISTED = frozenset({"pre"})
 #: the driver of the chunk, C with $-fields (lane_driver.c beside this module)
 _DRIVER = (files("drillopt.dynamics") / "lane_driver.c").read_text()
 
@@ -223,7 +231,7 @@ def lane_kernel_code(
         *(f"#define {k} {v}" for k, v in defines.items()),
     ]
     for nm, fn in fns.items():
-        parts.append(lane_function(fn, f"lane_{nm}", SHARED[nm]))
+        parts.append(lane_function(fn, f"lane_{nm}", SHARED[nm], hoist=nm not in NOT_HOISTED))
     parts.append(_doubles("HK", opts.dt * np.arange(1, kernel.steps + 1)))
     parts.append(f"static const int LAT_COLS[] = {{{', '.join(map(str, lat_cols)) or '0'}}};")
     sp_in = [f"sp_in{i}" for i in range(fun.n_in())]

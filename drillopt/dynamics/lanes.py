@@ -90,7 +90,10 @@ def c_double(value: float) -> str:
 
 
 def lane_function(
-    fun: ca.Function, name: str, shared: frozenset[int] | set[int] = frozenset()
+    fun: ca.Function,
+    name: str,
+    shared: frozenset[int] | set[int] = frozenset(),
+    hoist: bool = True,
 ) -> str:
     """C of ``fun`` (an SX Function) for ``L`` lanes: ``static void name(arg, res)``.
 
@@ -103,6 +106,14 @@ def lane_function(
     shared : set of int
         The inputs that are the same for every lane (their nonzeros once); the others hold
         ``nnz * L`` values, nonzero-major (nonzero k of lane l at ``k * L + l``).
+    hoist : bool
+        Read the shared inputs once into local constants before the loop over the lanes (True),
+        or where they are used, inside it (False). Which is faster depends on the Function
+        (:mod:`drillopt.dynamics.lanekernel` chooses per Function, by measurement): GCC keeps
+        the hoisted values broadcast to vectors, so a Function with hundreds of them (a
+        matrix-vector product) spills them all to the stack and reloads them; read inside the
+        loop, a shared value that decides a select makes the select's condition
+        loop-invariant, which GCC 12 does not vectorise.
 
     Returns
     -------
@@ -121,8 +132,10 @@ def lane_function(
         ins, outs = fun.instruction_input(k), fun.instruction_output(k)
         if op == ca.OP_INPUT:
             i, nz = ins
-            if i in shared:
+            if i in shared and hoist:
                 src = hoisted.setdefault((i, nz), f"s{i}_{nz}")
+            elif i in shared:
+                src = f"a{i}[{nz}]"
             else:
                 src = f"a{i}[{nz}*L+l]"
             body.append(f"w{outs[0]}={src};")
@@ -149,6 +162,12 @@ def lane_function(
     ptrs += [f"  const double {v} = a{i}[{nz}];" for (i, nz), v in sorted(hoisted.items())]
     lines = [
         f"/* {fun.name()} on L lanes: {fun.n_instructions()} instructions */",
+        # not inlined: inlined into a caller that fills a per-lane input with one value, GCC
+        # sees the value shared, makes a select's condition loop-invariant and then does not
+        # vectorise the select (GCC 12)
+        "#if defined(__GNUC__)",
+        "__attribute__((noinline))",
+        "#endif",
         f"static void {name}(const double* const* arg, double* const* res) {{",
         *ptrs,
         # the lanes are independent (the restrict pointers alone do not convince GCC 12)
