@@ -307,16 +307,19 @@ class Engine:
         acc = np.ascontiguousarray(initial_accumulators(B).T)  # (B, A): an A x B matrix
         alive = np.ones(B)
         saved = np.arange(0, n_steps + 1, save_every)
-        store = {}
         n_nodes = rs.rows["v"].shape[0]
-        for s in self.series:
-            shape = (b, saved.size)
-            if s in NODE_SERIES:
-                shape = (*shape, n_nodes)
-            elif s == "state":
-                shape = (*shape, n3)
-            dtype = np.int16 if s == "iterations" else float
-            store[s] = np.full(shape, 0 if s == "iterations" else np.nan, dtype)
+        widths = {
+            s: n_nodes if s in NODE_SERIES else n3 if s == "state" else 1 for s in self.series
+        }
+        # every step kept: the kernel writes each chunk's series straight into the store,
+        # held step-major (steps, B, width) as the kernel lays out a chunk, so that a chunk is
+        # one contiguous slice of it (no copy; the series returned are (b, T[, width]) views)
+        direct = save_every == 1
+        if direct:
+            rows = 1 + -(-n_steps // m_chunk) * m_chunk  # the last chunk's extra steps too
+            buffers = {s: np.empty((rows, B, widths[s])) for s in self.series}
+        else:
+            buffers = {s: np.full((saved.size, B, widths[s]), np.nan) for s in self.series}
 
         # step 0: the initial state observed
         nan, zero, one = np.full((1, B), np.nan), np.zeros((1, B)), np.ones((1, B))
@@ -324,7 +327,8 @@ class Engine:
         alive = np.array(st_out[0].full(), float).ravel()
         acc = np.ascontiguousarray(np.array(st_out[1].full()).T)
         for s, val in zip(self.series, st_out[2:], strict=True):
-            store[s][:, 0] = self._layout(np.array(val.full()), s, 1)[0, :b]
+            # width x B, column-major
+            buffers[s][0] = np.array(val.full()).reshape(-1, order="F").reshape(B, widths[s])
 
         # the chunks: zero-copy buffers (a C-ordered (B, k) array is a k x B CasADi matrix)
         x = np.ascontiguousarray(x0.copy())
@@ -332,9 +336,8 @@ class Engine:
         args = [x, acc, alive, t_start, Pp, ctl, np.ascontiguousarray(f_const)]
         args += [shared[nm] for nm in self.kernel.shared]
         res = [np.empty_like(x), np.empty_like(acc), np.empty_like(alive)]
-        for s in self.series:
-            width = 1 if s not in NODE_SERIES and s != "state" else store[s].shape[-1]
-            res.append(np.empty((m_chunk, B, width)))
+        if not direct:
+            res += [np.empty((m_chunk, B, widths[s])) for s in self.series]
         buf, trigger = self.compiled.function.buffer()
         for i, a in enumerate(args):
             buf.set_arg(i, memoryview(a))
@@ -346,24 +349,34 @@ class Engine:
         done = 0
         while done < n_steps and alive[:b].any():
             t_start[0] = done * h
+            if direct:
+                for j, s in enumerate(self.series):
+                    buf.set_res(3 + j, memoryview(buffers[s][1 + done : 1 + done + m_chunk]))
             before = x.copy()
             trigger()
             newly = (alive > 0.5) & (res[2] < 0.5)
             restart[newly], restart_step[newly] = before[newly], done
             m = min(m_chunk, n_steps - done)  # the last chunk's extra steps are dropped
-            steps = np.arange(done + 1, done + 1 + m)
-            keep = steps % save_every == 0
-            cols = steps[keep] // save_every
-            for s, r in zip(self.series, res[3:], strict=True):
-                val = r[:m][keep][:, :b]  # (kept, b, width)
-                if s in NODE_SERIES or s == "state":
-                    store[s][:, cols] = val.transpose(1, 0, 2)
-                else:
-                    store[s][:, cols] = val[..., 0].T
+            if not direct:
+                steps = np.arange(done + 1, done + 1 + m)
+                keep = steps % save_every == 0
+                cols = steps[keep] // save_every
+                for s, r in zip(self.series, res[3:], strict=True):
+                    buffers[s][cols] = r[:m][keep]
             x[:], acc[:], alive[:] = res[0], res[1], res[2]
             done += m
             if progress is not None and alive[:b].all():  # a failure ends the progress there
                 progress(done * h, n_steps * h)
+        store = {}
+        for s in self.series:
+            val = buffers[s][: saved.size]
+            if direct:
+                val[1 + done :] = np.nan  # the steps after every column had failed
+            val = val[:, :b].transpose(1, 0, 2)  # (b, T, width)
+            if s == "iterations":
+                store[s] = np.nan_to_num(val[..., 0], nan=0.0).astype(np.int16)
+            else:
+                store[s] = val if (s in NODE_SERIES or s == "state") else val[..., 0]
         acc_b = acc[:b].T  # (A, b)
         kind = acc_b[ACCUMULATORS.index("failure_kind")].astype(np.int8)
         fail = acc_b[ACCUMULATORS.index("failure_step")].astype(np.int64)
@@ -378,14 +391,6 @@ class Engine:
             state_step=np.where(kind > 0, restart_step[:b], done),
             wall_time_s=time.perf_counter() - t_wall,
         )
-
-    def _layout(self, val: np.ndarray, s: str, m: int) -> np.ndarray:
-        """A series output (width x (B m), column-major) as (m, B[, width])."""
-        B = self.batch
-        flat = val.reshape(-1, order="F")
-        width = flat.size // (B * m)
-        out = flat.reshape(m, B, width)
-        return out if (s in NODE_SERIES or s == "state") else out[..., 0]
 
 
 __all__ = ["FAILURE", "LANES", "Engine", "EngineRun", "auto_lanes", "check_window"]
