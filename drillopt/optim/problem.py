@@ -304,12 +304,15 @@ class ScenarioEvaluator:
             fun = quantity_function(rs, sym, win, *temps[:2], **tau)
             # forward sensitivities along the decisions (the chain rule through
             # dW_k(f_c) is in the seeds: see evaluate)
-            # mapped over the rule's K scenarios (one call per evaluation)
-            fun_c = compiled(fun.map(K), compiler).function
+            # mapped over the rule's K scenarios (one call per evaluation): the map of the
+            # compiled single-scenario Function, so that every rule, the nominal problem and
+            # the worker processes share one library (a compiled map of K was a library per K,
+            # compiled again: about 13 s each for the seed study)
+            fun_c = compiled(fun, compiler).function.map(K)
             if derivatives:
                 d = study.n_decisions
                 jac = sensitivity_function(rs, sym, win, *temps[:2], directions=d, **tau)
-                jac_c = compiled(jac.map(K), compiler).function
+                jac_c = compiled(jac, compiler).function.map(K)
         crit = study_critical_bit_force(study, model)
         fl1 = fluid_state(case, model.fe.mesh, 1.0)
         fatigue = fatigue_runner(study, model, K, compiler)
