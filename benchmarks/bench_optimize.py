@@ -1,9 +1,11 @@
 """The shipped robust study: each solver's wall time and simulations, and the cost of a gradient.
 
 Run: ``python benchmarks/bench_optimize.py [--study studies/robust_vs_nominal.toml]
-[--solvers ipopt scp cobyqa] [--nominal] [--workers N] [--nonlinear] [--eccentricity E]``
-(with ``--solvers cobyqa`` alone, the derivative-free solver, no sensitivities are built or
-timed)
+[--solvers ipopt scp cobyqa] [--nominal | --problems nominal robust] [--cold] [--workers N]
+[--nonlinear] [--eccentricity E]`` (with ``--solvers cobyqa`` alone, the derivative-free solver,
+no sensitivities are built or timed). ``--problems nominal robust --cold`` measures the shipped
+study's target in one run: both problems built (from an empty code cache: ``--cold``, a fresh
+temporary ``DRILLOPT_CACHE_DIR``) and solved, one after the other in one process.
 
 Prints, in one run: the build time of the problem (model, CasADi Functions, compiling the
 quantity Function and its forward sensitivities, or loading them from the cache; with
@@ -13,7 +15,8 @@ forward sensitivities of every scenario along the three decisions, chain rule th
 scenarios) at the start point, best of 3 at fresh points, and their ratio; then for each
 solver: status, iterations, wall time, simulations (values only) and simulations with
 gradients, and the E[ROP] found, with the relative difference between the solvers (target:
-within 1 %) and the total against the 10-minute target. Nothing is asserted.
+within 1 %) and the total against the 10-minute target; with several problems, the total of
+their builds and solves against the 60 s target of the shipped study. Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 TARGET_S = 600.0
+#: the shipped study: build + nominal + robust solves
+TARGET_STUDY_S = 60.0
 
 
 def main() -> None:
@@ -36,6 +41,16 @@ def main() -> None:
     ap.add_argument("--study", default=str(root / "studies" / "robust_vs_nominal.toml"))
     ap.add_argument("--solvers", nargs="+", default=["ipopt", "scp"])
     ap.add_argument("--nominal", action="store_true", help="the nominal problem instead")
+    ap.add_argument(
+        "--problems",
+        nargs="+",
+        choices=["nominal", "robust"],
+        default=None,
+        help="the problems, in this order, in one process (default: robust, or --nominal)",
+    )
+    ap.add_argument(
+        "--cold", action="store_true", help="an empty code cache (a fresh temporary folder)"
+    )
     ap.add_argument(
         "--workers", type=int, default=None, help="the scenarios on N local processes (N > 1)"
     )
@@ -46,11 +61,14 @@ def main() -> None:
         "--eccentricity", type=float, default=0.0, help="collar mass eccentricity, m (default 0)"
     )
     args = ap.parse_args()
+    if args.cold:
+        import tempfile
+
+        os.environ["DRILLOPT_CACHE_DIR"] = tempfile.mkdtemp(prefix="drillopt-bench-cache-")
+    problems = args.problems or (["nominal"] if args.nominal else ["robust"])
 
     import dataclasses
 
-    from drillopt.optim.problem import ScenarioEvaluator
-    from drillopt.optim.run import optimize
     from drillopt.optim.studyfile import load_study
 
     study = load_study(args.study)
@@ -62,11 +80,28 @@ def main() -> None:
             excitation=dataclasses.replace(case.excitation, eccentricity=args.eccentricity),
         )
         study = dataclasses.replace(study, case=case)
+    grand = 0.0
+    for problem in problems:
+        grand += bench_problem(study, args, problem == "nominal")
+    if len(problems) > 1:
+        print(
+            f"# {' + '.join(problems)}: builds and solves {grand:.1f} s in total; target "
+            f"<= {TARGET_STUDY_S:g} s (the shipped study): "
+            f"{'met' if grand <= TARGET_STUDY_S else 'missed'}"
+            + ("; empty code cache at the start" if args.cold else "")
+        )
+
+
+def bench_problem(study, args: argparse.Namespace, nominal: bool) -> float:
+    """One problem's table (build, evaluations, each solver); returns its build + solves (s)."""
+    from drillopt.optim.problem import ScenarioEvaluator
+    from drillopt.optim.run import optimize
+
     t0 = time.perf_counter()
     # the derivative-free solver needs no sensitivities: not built, nor timed, when it is alone
     grads = any(s != "cobyqa" for s in args.solvers)
     ev = ScenarioEvaluator.from_study(
-        study, nominal=args.nominal, workers=args.workers, derivatives=grads
+        study, nominal=nominal, workers=args.workers, derivatives=grads
     )
     build = time.perf_counter() - t0
     z0 = study.start_point()
@@ -82,7 +117,7 @@ def main() -> None:
             ev.evaluate(z * (1 + 1e-7), derivatives=True)
             t_grad.append(time.perf_counter() - t)
     tv, tg = min(t_val), (min(t_grad) if grads else float("nan"))
-    problem = "nominal" if args.nominal else "robust"
+    problem = "nominal" if nominal else "robust"
     t_a, t_b = study.window
     print(
         f"# bench_optimize: {study.name}, {problem} problem, {K} scenario(s) "
@@ -105,7 +140,7 @@ def main() -> None:
     total = build
     for solver in args.solvers:
         ev.cache.clear()
-        res, _ = optimize(study, nominal=args.nominal, solver=solver, evaluator=ev)
+        res, _ = optimize(study, nominal=nominal, solver=solver, evaluator=ev)
         total += res.wall_time_s
         found[solver] = res.report["expected_rop_m_per_s"]
         sp = res.report["setpoint"]
@@ -140,6 +175,7 @@ def main() -> None:
     w = max(len(r[0]) for r in rows)
     for name, value, note in rows:
         print(f"{name:<{w}}  {value:>10}  {note}")
+    return total
 
 
 if __name__ == "__main__":
