@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from drillopt.dynamics.compile import compiled, find_compiler
-from drillopt.dynamics.engine import Engine, auto_lanes
+from drillopt.dynamics.engine import LANES, Engine, auto_lanes
 from drillopt.dynamics.lanekernel import lane_flags, lane_kernel_code
 from drillopt.dynamics.lanes import lane_function
 from drillopt.dynamics.simulation import simulator
@@ -212,7 +212,7 @@ def contact_engines(small_model):
         "vm": Engine(sys_, sym, setup, 5, 100, SERIES, compiler=None),
         1: Engine(sys_, sym, setup, 1, 100, SERIES),
         4: Engine(sys_, sym, setup, 4, 100, SERIES),
-        8: Engine(sys_, sym, setup, 5, 100, SERIES),
+        8: Engine(sys_, sym, setup, 5, 100, SERIES, lanes=8),
     }
 
 
@@ -293,7 +293,8 @@ def test_a_column_gets_its_own_bits_in_any_block(contact_engines):
 
 
 def test_lanes_choice_and_refusals(seed_model):
-    assert [auto_lanes(b) for b in (1, 2, 3, 5, 8, 16, 64)] == [1, 2, 4, 8, 8, 8, 8]
+    want = {4: [1, 2, 4, 4, 4, 4, 4], 8: [1, 2, 4, 8, 8, 8, 8]}[LANES]
+    assert [auto_lanes(b) for b in (1, 2, 3, 5, 8, 16, 64)] == want
     case, mdl = seed_model
     sim = simulator(case, DynamicsOptions(t_end=0.1), model=mdl, compiler=None)
     eng = Engine(sim.system, sim.symbolic, sim.setup, 2, 10, ("rop",), compiler=None)
@@ -312,7 +313,9 @@ def test_lane_code_that_does_not_compile_falls_back_to_casadi_code(seed_model, m
     code of the kernel instead, and the warning says so (not "the virtual machine")."""
     import drillopt.dynamics.engine as engine_module
 
-    monkeypatch.setattr(engine_module, "lane_flags", lambda cc: ("-fno-such-flag-drillopt",))
+    monkeypatch.setattr(
+        engine_module, "lane_flags", lambda cc, lanes=1: ("-fno-such-flag-drillopt",)
+    )
     # what is compiled is not compared here: at -O0 (tests/conftest.py's DRILLOPT_OPT_LEVEL)
     # CasADi's code of the fallback compiles in 1 s, not 3.7 s
     monkeypatch.setenv("DRILLOPT_OPT_LEVEL", "-O0")

@@ -171,6 +171,20 @@ def machine_fingerprint() -> str:
     return hashlib.sha256(info.encode()).hexdigest()[:16]
 
 
+@functools.cache
+def cpu_flags() -> frozenset[str]:
+    """The processor's instruction-set flags (``flags`` or ``Features`` of /proc/cpuinfo; empty
+    where there is none)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return frozenset()
+    for line in text.splitlines():
+        if line.startswith(("flags", "Features")):
+            return frozenset(line.partition(":")[2].split())
+    return frozenset()
+
+
 def find_compiler() -> str | None:
     """Path of the C compiler ($CC, cc, gcc or clang), or None."""
     if os.environ.get("DRILLOPT_NO_COMPILE", "") not in ("", "0"):

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drillopt.dynamics.compile import CompiledFunction, compiled, find_compiler
+from drillopt.dynamics.compile import CompiledFunction, compiled, cpu_flags, find_compiler
 from drillopt.dynamics.kernel import (
     ACCUMULATORS,
     DIVERGENCE_LIMIT,
@@ -89,9 +89,10 @@ class EngineRun:
     wall_time_s: float
 
 
-#: the most lanes the "auto" choice takes (8 doubles: one AVX-512 register, two AVX ones;
-#: chosen by benchmarks/bench_throughput.py --lanes)
-LANES = 8
+#: the most lanes the "auto" choice takes: one vector register of doubles, 8 with AVX-512
+#: (x86's avx512f), else 4 (AVX2: 8 lanes, two registers' worth, took 1.2-1.5 times as long per
+#: realisation on an AMD EPYC with AVX2; `benchmarks/bench_throughput.py --lanes`)
+LANES = 8 if "avx512f" in cpu_flags() else 4
 
 
 def auto_lanes(batch: int) -> int:
@@ -161,7 +162,11 @@ class Engine:
         self.build_time_s = time.perf_counter() - t0
         if code is not None:
             self.compiled: CompiledFunction = compiled(
-                self.kernel.chunk, cc, code, lane_flags(cc), fallback="CasADi's code instead"
+                self.kernel.chunk,
+                cc,
+                code,
+                lane_flags(cc, int(self.lanes)),
+                fallback="CasADi's code instead",
             )
             if self.compiled.backend != "compiled":  # CasADi's code, before the VM
                 self.lanes = None

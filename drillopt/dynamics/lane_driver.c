@@ -4,8 +4,10 @@
  * Inputs and outputs are those of the CasADi chunk (kernel.batch_kernel), column-major. */
 EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, int mem) {
   (void) iw; (void) w; (void) mem;
-  double X[N3*L], XK[N3*L], ACC[NA*L], ACC1[NA*L], ALIVE[L], ALIVE1[L], PP[NP*L], FC[NF*L];
-  double QT[N*L], VT[N*L], AL[N*L], LL[L], TL[L], AK[N*L], FK[N*L], AK2[N*L], FK2[N*L];
+  /* the step's state and the iterate in two buffers each, swapped instead of copied */
+  double XA[N3*L], XB[N3*L], ACCA[NA*L], ACCB[NA*L], ALA[L], ALB[L], PP[NP*L], FC[NF*L];
+  double QT[N*L], VT[N*L], AL[N*L], LL[L], TL[L], AKA[N*L], FKA[N*L], AKB[N*L], FKB[N*L];
+  double *X = XA, *XK = XB, *ACC = ACCA, *ACC1 = ACCB, *ALIVE = ALA, *ALIVE1 = ALB, *tmp;
   double ERR[L], DONE[L], ITS[L], CONV[L], S[L], LAM[L], X1[N3*L];
   double LAT[NN*L], FN[NN*L], MLAT[L], MFN[L];
   double OBS[N_SCALAR][L];
@@ -14,6 +16,15 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
   double T1[L], CTL[4*L];
   for (int i = 0; i < 4; ++i) for (int l = 0; l < L; ++l) CTL[i*L+l] = arg[5][i];
   const double t0 = arg[3][0];
+#if REPLICATE
+  /* the predictor's matrices once per lane (lanekernel.REPLICATE_MAX_LANES) */
+  double CR[NNZ_C*L], KR[NNZ_K*L], PR[NNZ_P*L];
+  for (int i = 0; i < NNZ_C; ++i) for (int l = 0; l < L; ++l) CR[i*L+l] = arg[ARG_C][i];
+  for (int i = 0; i < NNZ_K; ++i) for (int l = 0; l < L; ++l) KR[i*L+l] = arg[ARG_K][i];
+  for (int i = 0; i < NNZ_P; ++i) for (int l = 0; l < L; ++l) PR[i*L+l] = arg[ARG_P][i];
+#else
+  const double *CR = arg[ARG_C], *KR = arg[ARG_K], *PR = arg[ARG_P];
+#endif
   for (int b0 = 0; b0 < NB; b0 += L) {
     /* the last block is padded with copies of its last column (results dropped) */
     const int r = (NB - b0) < L ? (NB - b0) : L;
@@ -28,12 +39,13 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
     for (int k = 0; k < STEPS; ++k) {
       double t1 = t0 + HK[k];
       {
-        const double* a[] = {X, &t1, PP, FC, arg[ARG_C], arg[ARG_K], arg[ARG_P], arg[ARG_PL]};
+        const double* a[] = {X, &t1, PP, FC, CR, KR, PR, arg[ARG_PL]};
         double* o[] = {QT, VT, AL, LL, TL};
         lane_pre(a, o);
       }
+      double *AK = AKA, *FK = FKA, *AK2 = AKB, *FK2 = FKB;
       memcpy(AK, X + 2*N*L, sizeof(double)*N*L);
-      memset(FK, 0, sizeof(FK));
+      memset(FK, 0, sizeof(double)*N*L);
       for (int l = 0; l < L; ++l) { DONE[l] = 1.0 - ALIVE[l]; ITS[l] = 0.0; }
       for (int it = 0; it < MAX_ITER; ++it) {
         int all_done = 1;
@@ -65,8 +77,8 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
           lane_body(a, o);
 #endif
         }
-        memcpy(AK, AK2, sizeof(AK));
-        memcpy(FK, FK2, sizeof(FK));
+        tmp = AK; AK = AK2; AK2 = tmp;
+        tmp = FK; FK = FK2; FK2 = tmp;
         for (int l = 0; l < L; ++l) DONE[l] = (DONE[l] != 0 || ERR[l] < TOL) ? 1.0 : 0.0;
       }
       {
@@ -102,9 +114,9 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
         const int c = b0 + l;
 $writes
       }
-      memcpy(X, XK, sizeof(X));
-      memcpy(ACC, ACC1, sizeof(ACC));
-      memcpy(ALIVE, ALIVE1, sizeof(ALIVE));
+      tmp = X; X = XK; XK = tmp;
+      tmp = ACC; ACC = ACC1; ACC1 = tmp;
+      tmp = ALIVE; ALIVE = ALIVE1; ALIVE1 = tmp;
     }
     for (int l = 0; l < r; ++l) {
       const int c = b0 + l;

@@ -71,12 +71,20 @@ LANE_FLAGS = ("-fno-math-errno", "-fno-trapping-math")
 #: loops of the lane code took two thirds of the compile time (the seed kernel 9.5 -> 3.3 s;
 #: the run time is the same, benchmarks/bench_throughput.py)
 GCC_LANE_FLAGS = ("--param=loop-max-datarefs-for-datadeps=100000", "-fdisable-rtl-combine")
+#: and for GCC on more than one lane: no jump threading, which copies the frozen lanes'
+#: selects (the same condition on every output) into branches that the vectoriser then turns
+#: into masked stores, slow on AMD processors (lane_body_free 17 % faster without them; on one
+#: lane the threaded branches are faster, so scalar code keeps them)
+GCC_VECTOR_FLAGS = ("-fno-thread-jumps",)
 
 
-def lane_flags(cc: str | None) -> tuple[str, ...]:
-    """The flags of the lane kernel for the compiler ``cc`` (:data:`LANE_FLAGS`, and
-    :data:`GCC_LANE_FLAGS` when it is GCC)."""
-    return (*LANE_FLAGS, *(GCC_LANE_FLAGS if cc and compiler_family(cc) == "gcc" else ()))
+def lane_flags(cc: str | None, lanes: int = 1) -> tuple[str, ...]:
+    """The flags of the lane kernel of ``lanes`` lanes for the compiler ``cc``
+    (:data:`LANE_FLAGS`; with GCC :data:`GCC_LANE_FLAGS`, and :data:`GCC_VECTOR_FLAGS` when
+    ``lanes`` > 1)."""
+    if not (cc and compiler_family(cc) == "gcc"):
+        return LANE_FLAGS
+    return (*LANE_FLAGS, *GCC_LANE_FLAGS, *(GCC_VECTOR_FLAGS if lanes > 1 else ()))
 
 
 def _sx(fun: ca.Function) -> ca.Function:
@@ -161,6 +169,12 @@ SHARED = {
 #: three sparse matrix-vector products (876 matrix entries in the seed case; hoisted, GCC spills
 #: them as vectors: lane_pre took 2 times as long, benchmarks/bench_throughput.py)
 NOT_HOISTED = frozenset({"pre"})
+#: on at most this many lanes the predictor's matrices C, K and P are copied once per chunk
+#: into one value per lane (entry i of lane l at i * L + l), so that the products read whole
+#: vectors instead of broadcasting each entry (AVX2 has no broadcast memory operand): lane_pre
+#: 23 % faster on 4 lanes. On more lanes (AVX-512, which has broadcast operands) the copies
+#: would outgrow the level-1 cache (3 x 292 entries x 8 lanes: 56 KB in the seed case).
+REPLICATE_MAX_LANES = 4
 #: the driver of the chunk, C with $-fields (lane_driver.c beside this module)
 _DRIVER = (files("drillopt.dynamics") / "lane_driver.c").read_text()
 
@@ -217,6 +231,8 @@ def lane_kernel_code(
         "N_OUT": fun.n_out(),
         "BODY_TLIN": "TL," if rs.top_drive is not None else "",
         **{f"ARG_{nm.upper()}": arg[nm] for nm in ("P", "Pl", "C", "K", "PB", "G")},
+        **{f"NNZ_{nm.upper()}": fun.nnz_in(arg[nm]) for nm in ("P", "C", "K")},
+        "REPLICATE": int(lanes <= REPLICATE_MAX_LANES),
     }
     parts = [
         "/* drillopt lane kernel (drillopt.dynamics.lanekernel): generated, do not edit */",
@@ -230,8 +246,10 @@ def lane_kernel_code(
         "#endif",
         *(f"#define {k} {v}" for k, v in defines.items()),
     ]
+    replicate = lanes <= REPLICATE_MAX_LANES
+    shared = dict(SHARED, pre=SHARED["pre"] - {4, 5, 6}) if replicate else SHARED
     for nm, fn in fns.items():
-        parts.append(lane_function(fn, f"lane_{nm}", SHARED[nm], hoist=nm not in NOT_HOISTED))
+        parts.append(lane_function(fn, f"lane_{nm}", shared[nm], hoist=nm not in NOT_HOISTED))
     parts.append(_doubles("HK", opts.dt * np.arange(1, kernel.steps + 1)))
     parts.append(f"static const int LAT_COLS[] = {{{', '.join(map(str, lat_cols)) or '0'}}};")
     sp_in = [f"sp_in{i}" for i in range(fun.n_in())]
@@ -272,4 +290,12 @@ def _series_writes(series: tuple[str, ...]) -> str:
     return "\n".join(out)
 
 
-__all__ = ["GCC_LANE_FLAGS", "LANE_FLAGS", "lane_flags", "lane_kernel_code", "step_functions"]
+__all__ = [
+    "GCC_LANE_FLAGS",
+    "GCC_VECTOR_FLAGS",
+    "LANE_FLAGS",
+    "REPLICATE_MAX_LANES",
+    "lane_flags",
+    "lane_kernel_code",
+    "step_functions",
+]
