@@ -375,11 +375,12 @@ class Engine:
         store = {}
         for s in self.series:
             val = buffers[s][: saved.size]
-            if direct:
-                val[1 + done :] = np.nan  # the steps after every column had failed
+            if direct:  # the steps after every column had failed
+                val[1 + done :] = 0.0 if s == "iterations" else np.nan
             val = val[:, :b].transpose(1, 0, 2)  # (b, T, width)
-            if s == "iterations":
-                store[s] = np.nan_to_num(val[..., 0], nan=0.0).astype(np.int16)
+            if s == "iterations":  # NaN only where a kept step was not reached (0 iterations)
+                it = val[..., 0] if direct else np.nan_to_num(val[..., 0], nan=0.0)
+                store[s] = it.astype(np.int16)
             else:
                 store[s] = val if (s in NODE_SERIES or s == "state") else val[..., 0]
         acc_b = acc[:b].T  # (A, b)
