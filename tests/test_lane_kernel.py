@@ -26,7 +26,7 @@ import pytest
 from drillopt.dynamics.compile import compiled, find_compiler
 from drillopt.dynamics.engine import LANES, Engine, auto_lanes
 from drillopt.dynamics.lanekernel import lane_flags, lane_kernel_code
-from drillopt.dynamics.lanes import lane_function
+from drillopt.dynamics.lanes import lane_function, passes_through
 from drillopt.dynamics.simulation import simulator
 from drillopt.dynamics.system import DynamicsOptions
 from drillopt.io.case import Basis
@@ -155,6 +155,16 @@ def test_shared_inputs_hoisted_or_read_in_the_loop_equal_casadi(hoist):
         for lane in range(4):
             ref = np.array(fun(ca.DM(sp, a), X[lane], cv)).ravel()
             assert np.array_equal(got[lane], ref), (hoist, cv, lane)
+
+
+def test_passes_through_reads_the_instruction_list():
+    """An output that is an input unchanged (the observation's state, not copied by the lane
+    code) is told from a permutation, a computed output and another input's."""
+    x, y = ca.SX.sym("x", 3), ca.SX.sym("y")
+    f = ca.Function("f", [x, y], [x, x * y, ca.vertcat(x[1], x[0], x[2]), x + 0 * y])
+    assert passes_through(f, 0, 0) and passes_through(f, 3, 0)  # x + 0 y is x itself in SX
+    assert not passes_through(f, 1, 0) and not passes_through(f, 2, 0)
+    assert not passes_through(f, 0, 1)  # another input (and another sparsity)
 
 
 #: impacts from the first steps (a 3 cm initial deflection) and the collar's unbalance

@@ -7,8 +7,8 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
   /* the step's state and the iterate in two buffers each, swapped instead of copied */
   double XA[N3*L], XB[N3*L], ACCA[NA*L], ACCB[NA*L], ALA[L], ALB[L], PP[NP*L], FC[NF*L];
   double QT[N*L], VT[N*L], AL[N*L], LL[L], TL[L], AKA[N*L], FKA[N*L], AKB[N*L], FKB[N*L];
-  double *X = XA, *XK = XB, *ACC = ACCA, *ACC1 = ACCB, *ALIVE = ALA, *ALIVE1 = ALB, *tmp;
-  double ERR[L], DONE[L], ITS[L], CONV[L], S[L], LAM[L], X1[N3*L];
+  double *X = XA, *X1 = XB, *ACC = ACCA, *ACC1 = ACCB, *ALIVE = ALA, *ALIVE1 = ALB, *tmp;
+  double ERR[L], DONE[L], ITS[L], CONV[L], S[L], LAM[L];
   double LAT[NN*L], FN[NN*L], MLAT[L], MFN[L];
   double OBS[N_SCALAR][L];
   /* the time and the control vector once per lane for lane_observe: GCC 12 does not vectorise
@@ -106,7 +106,7 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
       {
         for (int l = 0; l < L; ++l) T1[l] = t1;
         const double* a[] = {X1, X, LAM, ITS, CONV, ALIVE, T1, PP, CTL, ACC, MLAT, MFN};
-        double* o[3 + N_SCALAR] = {XK, ALIVE1, ACC1};
+        double* o[3 + N_SCALAR] = {0, ALIVE1, ACC1};  /* the state: X1 (not written) */
         for (int j = 0; j < N_SCALAR; ++j) o[3 + j] = OBS[j];
         lane_observe(a, o);
       }
@@ -114,7 +114,7 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
         const int c = b0 + l;
 $writes
       }
-      tmp = X; X = XK; XK = tmp;
+      tmp = X; X = X1; X1 = tmp;
       tmp = ACC; ACC = ACC1; ACC1 = tmp;
       tmp = ALIVE; ALIVE = ALIVE1; ALIVE1 = tmp;
     }

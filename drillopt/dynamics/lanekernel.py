@@ -46,7 +46,7 @@ from drillopt.dynamics.kernel import (
     lateral_function,
     observe_function,
 )
-from drillopt.dynamics.lanes import c_double, lane_function
+from drillopt.dynamics.lanes import c_double, lane_function, passes_through
 from drillopt.dynamics.newmark import (
     BETA,
     CONSTANTS,
@@ -246,10 +246,19 @@ def lane_kernel_code(
         "#endif",
         *(f"#define {k} {v}" for k, v in defines.items()),
     ]
+    # the observation's state output is its input x1 unchanged: not copied, the driver takes
+    # the end of the step's buffer as the next state
+    if not passes_through(fns["observe"], 0, 0):
+        raise AssertionError("observe: its first output is not its first input unchanged")
+    skip = {"observe": {0}}
     replicate = lanes <= REPLICATE_MAX_LANES
     shared = dict(SHARED, pre=SHARED["pre"] - {4, 5, 6}) if replicate else SHARED
     for nm, fn in fns.items():
-        parts.append(lane_function(fn, f"lane_{nm}", shared[nm], hoist=nm not in NOT_HOISTED))
+        parts.append(
+            lane_function(
+                fn, f"lane_{nm}", shared[nm], hoist=nm not in NOT_HOISTED, skip=skip.get(nm, ())
+            )
+        )
     parts.append(_doubles("HK", opts.dt * np.arange(1, kernel.steps + 1)))
     parts.append(f"static const int LAT_COLS[] = {{{', '.join(map(str, lat_cols)) or '0'}}};")
     sp_in = [f"sp_in{i}" for i in range(fun.n_in())]
@@ -276,7 +285,7 @@ def _series_writes(series: tuple[str, ...]) -> str:
     for j, s in enumerate(series):
         r = 3 + j  # the chunk's outputs: x, acc, alive, then the series
         if s == "state":
-            src, width = "XK", "N3"
+            src, width = "X1", "N3"
         elif s in NODE_SERIES:
             src, width = ("LAT" if s == "lateral_displacement" else "FN"), "NN"
         else:

@@ -89,11 +89,30 @@ def c_double(value: float) -> str:
     return f"({value.hex()})"
 
 
+def passes_through(fun: ca.Function, out: int, inp: int) -> bool:
+    """Whether output ``out`` of the SX Function ``fun`` is its input ``inp`` unchanged (the
+    same sparsity, nonzero k written from nonzero k as read), from its instruction list."""
+    if not fun.is_a("SXFunction") or fun.sparsity_out(out) != fun.sparsity_in(inp):
+        return False
+    slot: dict[int, tuple[int, int]] = {}  # work slot -> the input nonzero it holds
+    for k in range(fun.n_instructions()):
+        op, ins, outs = fun.instruction_id(k), fun.instruction_input(k), fun.instruction_output(k)
+        if op == ca.OP_OUTPUT:
+            if outs[0] == out and slot.get(ins[0]) != (inp, outs[1]):
+                return False
+        elif op == ca.OP_INPUT:
+            slot[outs[0]] = (ins[0], ins[1])
+        else:
+            slot.pop(outs[0], None)
+    return True
+
+
 def lane_function(
     fun: ca.Function,
     name: str,
     shared: frozenset[int] | set[int] = frozenset(),
     hoist: bool = True,
+    skip: frozenset[int] | set[int] = frozenset(),
 ) -> str:
     """C of ``fun`` (an SX Function) for ``L`` lanes: ``static void name(arg, res)``.
 
@@ -114,6 +133,9 @@ def lane_function(
         matrix-vector product) spills them all to the stack and reloads them; read inside the
         loop, a shared value that decides a select makes the select's condition
         loop-invariant, which GCC 12 does not vectorise.
+    skip : set of int
+        Outputs not written (``res[i]`` is not read for them): outputs the caller has already,
+        such as an input passed through unchanged.
 
     Returns
     -------
@@ -141,7 +163,8 @@ def lane_function(
             body.append(f"w{outs[0]}={src};")
         elif op == ca.OP_OUTPUT:
             i, nz = outs
-            body.append(f"r{i}[{nz}*L+l]=w{ins[0]};")
+            if i not in skip:
+                body.append(f"r{i}[{nz}*L+l]=w{ins[0]};")
         elif op == ca.OP_CONST:
             body.append(f"w{outs[0]}={c_double(fun.instruction_constant(k))};")
         elif op in _UNARY:
@@ -158,7 +181,7 @@ def lane_function(
     # the pointers once, restrict: the lanes' loads and stores do not alias, so the compiler
     # vectorises the loop
     ptrs = [f"  const double* restrict a{i} = arg[{i}];" for i in range(fun.n_in())]
-    ptrs += [f"  double* restrict r{i} = res[{i}];" for i in range(fun.n_out())]
+    ptrs += [f"  double* restrict r{i} = res[{i}];" for i in range(fun.n_out()) if i not in skip]
     ptrs += [f"  const double {v} = a{i}[{nz}];" for (i, nz), v in sorted(hoisted.items())]
     lines = [
         f"/* {fun.name()} on L lanes: {fun.n_instructions()} instructions */",
@@ -182,4 +205,4 @@ def lane_function(
     return "\n".join(lines)
 
 
-__all__ = ["c_double", "lane_function"]
+__all__ = ["c_double", "lane_function", "passes_through"]
