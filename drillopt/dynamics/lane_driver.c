@@ -7,6 +7,7 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
   /* the step's state and the iterate in two buffers each, swapped instead of copied */
   double XA[N3*L], XB[N3*L], ACCA[NA*L], ACCB[NA*L], ALA[L], ALB[L], PP[NP*L], FC[NF*L];
   double QT[N*L], VT[N*L], AL[N*L], LL[L], TL[L], AKA[N*L], FKA[N*L], AKB[N*L], FKB[N*L];
+  static const double ZEROS[N*L];
   double *X = XA, *X1 = XB, *ACC = ACCA, *ACC1 = ACCB, *ALIVE = ALA, *ALIVE1 = ALB, *tmp;
   double ERR[L], DONE[L], ITS[L], CONV[L], S[L], LAM[L];
   double LAT[NN*L], FN[NN*L], MLAT[L], MFN[L];
@@ -43,9 +44,9 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
         double* o[] = {QT, VT, AL, LL, TL};
         lane_pre(a, o);
       }
-      double *AK = AKA, *FK = FKA, *AK2 = AKB, *FK2 = FKB;
-      memcpy(AK, X + 2*N*L, sizeof(double)*N*L);
-      memset(FK, 0, sizeof(double)*N*L);
+      /* the first iterate: the step's acceleration a_k (read where it is) and zero forces */
+      const double *AK = X + 2*N*L, *FK = ZEROS;
+      double *AK2 = AKA, *FK2 = FKA;
       for (int l = 0; l < L; ++l) { DONE[l] = 1.0 - ALIVE[l]; ITS[l] = 0.0; }
       for (int it = 0; it < MAX_ITER; ++it) {
         int all_done = 1;
@@ -77,8 +78,8 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
           lane_body(a, o);
 #endif
         }
-        tmp = AK; AK = AK2; AK2 = tmp;
-        tmp = FK; FK = FK2; FK2 = tmp;
+        AK = AK2; AK2 = (AK2 == AKA) ? AKB : AKA;
+        FK = FK2; FK2 = (FK2 == FKA) ? FKB : FKA;
         for (int l = 0; l < L; ++l) DONE[l] = (DONE[l] != 0 || ERR[l] < TOL) ? 1.0 : 0.0;
       }
       {
