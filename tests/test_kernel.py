@@ -50,7 +50,7 @@ def test_kernel_state_equals_newmark_rollout_bit_for_bit(model, opts):
     out = sym.setup(p)
     consts = dict(zip(CONSTANTS, out[:-1], strict=True))
     k = batch_kernel(rs, sym, 1, STEPS, ("state", "iterations"))
-    ctl = np.array([0, STEPS, 1.0, 1e12])
+    ctl = np.array([0, STEPS, 1.0, 1e12, 0.0])  # the last: the series row stride (the batch)
     alive, acc, *_ = k.start(out[-1], p, ctl, initial_accumulators(1), np.nan, 0, 1, 1, 0)
     res = k.chunk(
         out[-1], acc, alive, 0.0, p, ctl, ca.densify(consts["f_const"]),

@@ -302,6 +302,29 @@ def test_a_column_gets_its_own_bits_in_any_block(contact_engines):
             _same_runs(run, alone[k], j, 0)
 
 
+@needs_cc
+def test_batches_written_into_one_store_are_the_batches_alone(contact_engines):
+    """Two batches of the 4-lane kernel written into one shared store (the second padded) give
+    each batch's own bits, as views of the store; CasADi's virtual machine has no store, and
+    a store or column that does not fit is refused."""
+    sim, eng = contact_engines
+    P = _columns(sim, 6)
+    e4 = eng[4]
+    store = e4.series_store(6)
+    assert store["rop"].shape[1] == 8  # two batches of 4
+    runs = [e4.run(P[:4], store=store, column=0), e4.run(P[4:], store=store, column=4)]
+    for run, rows in zip(runs, (slice(0, 4), slice(4, 6)), strict=True):
+        _same_runs(e4.run(P[rows]), run)
+        assert np.shares_memory(run.series["rop"], store["rop"])
+    assert eng["vm"].series_store(6) is None
+    with pytest.raises(ValueError, match="column: got 6, expected 0 to 4"):
+        e4.run(P[:2], store=store, column=6)
+    with pytest.raises(ValueError, match=r"store\['rop'\]: got \(3, 8, 1\)"):
+        e4.run(P[:2], store={**store, "rop": np.empty((3, 8, 1))})
+    with pytest.raises(ValueError, match="expected 0 without a store"):
+        e4.run(P[:2], column=4)
+
+
 def test_lanes_choice_and_refusals(seed_model):
     want = {4: [1, 2, 4, 4, 4, 4, 4], 8: [1, 2, 4, 8, 8, 8, 8]}[LANES]
     assert [auto_lanes(b) for b in (1, 2, 3, 5, 8, 16, 64)] == want

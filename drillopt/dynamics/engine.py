@@ -253,6 +253,53 @@ class Engine:
         f_const = np.stack([r.f_const for r in refs])
         return x0, f_const, shared
 
+    def _widths(self) -> dict[str, int]:
+        """Values per column and step of each series."""
+        rs = self.system
+        n_nodes = rs.rows["v"].shape[0]
+        return {
+            s: n_nodes if s in NODE_SERIES else 3 * rs.n if s == "state" else 1 for s in self.series
+        }
+
+    def series_store(
+        self, columns: int, n_steps: int | None = None, own: bool = False
+    ) -> dict[str, np.ndarray] | None:
+        """Buffers for the series of ``columns`` columns run batch by batch (``store`` of
+        :meth:`run`): one step-major (rows, columns rounded up to the batch, width) array per
+        series, every step kept; None when the kernel cannot write into them (CasADi's code of
+        the kernel writes one batch's chunk only: :meth:`run` then stores each batch by
+        itself). ``own``: the buffers of one batch (any kernel)."""
+        if self.lanes is None and not own:
+            return None
+        n_steps = self.system.options.n_steps if n_steps is None else int(n_steps)
+        rows = 1 + -(-n_steps // self.chunk) * self.chunk  # the last chunk's extra steps too
+        width = -(-int(columns) // self.batch) * self.batch  # the last batch's padding too
+        return {s: np.empty((rows, width, w)) for s, w in self._widths().items()}
+
+    def _check_store(self, store, n_steps: int, save_every: int, column: int) -> None:
+        """``store`` and ``column`` fit this engine, ``n_steps`` steps and every step kept."""
+        if self.lanes is None:
+            raise ValueError(
+                "store: got buffers for the lane kernel, expected none with CasADi's code of "
+                "the kernel (series_store returns None for it)"
+            )
+        if save_every != 1:
+            raise ValueError(f"store: got save_every {save_every}, expected 1 (every step)")
+        rows = 1 + -(-n_steps // self.chunk) * self.chunk
+        for s, w in self._widths().items():
+            a = store.get(s)
+            ok = isinstance(a, np.ndarray) and a.flags.c_contiguous and a.ndim == 3
+            if not (ok and a.shape[0] >= rows and a.shape[2] == w and a.dtype == float):
+                raise ValueError(
+                    f"store[{s!r}]: got {getattr(a, 'shape', a)!r}, expected a C-contiguous "
+                    f"float array of (>= {rows}, columns, {w}) (Engine.series_store)"
+                )
+            if not (0 <= column and column + self.batch <= a.shape[1]):
+                raise ValueError(
+                    f"column: got {column}, expected 0 to {a.shape[1] - self.batch} (the "
+                    f"store's {a.shape[1]} columns less a batch of {self.batch})"
+                )
+
     def run(
         self,
         P: np.ndarray,
@@ -263,6 +310,8 @@ class Engine:
         progress: Callable[[float, float], None] | None = None,
         divergence_limit: float = DIVERGENCE_LIMIT,
         matrices: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+        store: dict[str, np.ndarray] | None = None,
+        column: int = 0,
     ) -> EngineRun:
         """Run the columns ``P`` (b parameter rows, b <= batch) for ``n_steps`` steps.
 
@@ -291,6 +340,12 @@ class Engine:
             :class:`~drillopt.dynamics.reference.NumpyReference`). Needs a system built with
             ``options.random_matrices`` (dense constants), an ideal top drive and the linear
             forces.
+        store : dict, optional
+            Buffers of :meth:`series_store` shared by several batches: this batch's series are
+            written into columns ``column`` to ``column + batch`` of them (by the kernel itself,
+            no copy) and returned as views of them; every step kept (``save_every`` 1).
+        column : int
+            This batch's first column in ``store``.
         """
         t_wall = time.perf_counter()
         rs, B, m_chunk = self.system, self.batch, self.chunk
@@ -308,23 +363,26 @@ class Engine:
             x0, f_const, shared = self._setup(Pp)
         else:
             x0, f_const, shared = self._matrix_setup(Pp, matrices)
-        n3 = x0.shape[1]
         acc = np.ascontiguousarray(initial_accumulators(B).T)  # (B, A): an A x B matrix
         alive = np.ones(B)
         saved = np.arange(0, n_steps + 1, save_every)
-        n_nodes = rs.rows["v"].shape[0]
-        widths = {
-            s: n_nodes if s in NODE_SERIES else n3 if s == "state" else 1 for s in self.series
-        }
+        widths = self._widths()
         # every step kept: the kernel writes each chunk's series straight into the store,
-        # held step-major (steps, B, width) as the kernel lays out a chunk, so that a chunk is
-        # one contiguous slice of it (no copy; the series returned are (b, T[, width]) views)
+        # held step-major (steps, columns, width) as the kernel lays out a chunk, so that a
+        # chunk is one slice of it (no copy; the series returned are (b, T[, width]) views)
         direct = save_every == 1
-        if direct:
-            rows = 1 + -(-n_steps // m_chunk) * m_chunk  # the last chunk's extra steps too
-            buffers = {s: np.empty((rows, B, widths[s])) for s in self.series}
+        if store is not None:
+            self._check_store(store, n_steps, save_every, column)
+            buffers = store
+        elif column != 0:
+            raise ValueError(f"column: got {column}, expected 0 without a store")
+        elif direct:
+            buffers = self.series_store(B, n_steps, own=True)
         else:
             buffers = {s: np.full((saved.size, B, widths[s]), np.nan) for s in self.series}
+        cols = slice(column, column + B)
+        stride = next(iter(buffers.values())).shape[1] if buffers else B  # columns per step
+        ctl = np.append(ctl, float(stride) if store is not None else 0.0)
 
         # step 0: the initial state observed
         nan, zero, one = np.full((1, B), np.nan), np.zeros((1, B)), np.ones((1, B))
@@ -333,7 +391,8 @@ class Engine:
         acc = np.ascontiguousarray(np.array(st_out[1].full()).T)
         for s, val in zip(self.series, st_out[2:], strict=True):
             # width x B, column-major
-            buffers[s][0] = np.array(val.full()).reshape(-1, order="F").reshape(B, widths[s])
+            flat = np.array(val.full()).reshape(-1, order="F")
+            buffers[s][0, cols] = flat.reshape(B, widths[s])
 
         # the chunks: zero-copy buffers (a C-ordered (B, k) array is a k x B CasADi matrix)
         x = np.ascontiguousarray(x0.copy())
@@ -354,9 +413,12 @@ class Engine:
         done = 0
         while done < n_steps and alive[:b].any():
             t_start[0] = done * h
-            if direct:
+            if direct:  # the chunk's rows, from this batch's first column on
                 for j, s in enumerate(self.series):
-                    buf.set_res(3 + j, memoryview(buffers[s][1 + done : 1 + done + m_chunk]))
+                    first = ((1 + done) * stride + column) * widths[s]
+                    size = ((m_chunk - 1) * stride + B) * widths[s]
+                    flat = buffers[s].reshape(-1)  # a view: the buffers are contiguous
+                    buf.set_res(3 + j, memoryview(flat[first : first + size]))
             before = x.copy()
             trigger()
             newly = (alive > 0.5) & (res[2] < 0.5)
@@ -365,19 +427,19 @@ class Engine:
             if not direct:
                 steps = np.arange(done + 1, done + 1 + m)
                 keep = steps % save_every == 0
-                cols = steps[keep] // save_every
+                kept = steps[keep] // save_every
                 for s, r in zip(self.series, res[3:], strict=True):
-                    buffers[s][cols] = r[:m][keep]
+                    buffers[s][kept] = r[:m][keep]
             x[:], acc[:], alive[:] = res[0], res[1], res[2]
             done += m
             if progress is not None and alive[:b].all():  # a failure ends the progress there
                 progress(done * h, n_steps * h)
         store = {}
         for s in self.series:
-            val = buffers[s][: saved.size]
+            val = buffers[s][: saved.size, column : column + b]
             if direct:  # the steps after every column had failed
                 val[1 + done :] = 0.0 if s == "iterations" else np.nan
-            val = val[:, :b].transpose(1, 0, 2)  # (b, T, width)
+            val = val.transpose(1, 0, 2)  # (b, T, width)
             if s == "iterations":  # NaN only where a kept step was not reached (0 iterations)
                 it = val[..., 0] if direct else np.nan_to_num(val[..., 0], nan=0.0)
                 store[s] = it.astype(np.int16)

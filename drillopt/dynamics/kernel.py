@@ -331,8 +331,8 @@ class BatchKernel:
     Attributes
     ----------
     start : casadi.Function
-        (x0 (3n x B), p (6 x B), control (4), acc (A x B)) -> (alive (1 x B), acc, *series at
-        step 0): the initial state observed.
+        (x0 (3n x B), p (6 x B), control (:data:`N_CONTROL`), acc (A x B)) -> (alive
+        (1 x B), acc, *series at step 0): the initial state observed.
     chunk : casadi.Function
         (x (3n x B), acc, alive, t0, p, control, f_const (n x B), *shared constants) ->
         (x, acc, alive, *series): ``steps`` steps; a series of one value per column comes out
@@ -421,10 +421,16 @@ def batch_kernel(
     # (everything an input: constant inputs of mapped Functions inside a Switch crashed the
     # generated code of CasADi 3.8.2; the host passes lambda NaN, 0 iterations, converged, alive)
     x0s, ps = ca.MX.sym("x0", 3 * n, B), ca.MX.sym("p", N_PARAMETERS, B)
-    ctl, acc = ca.MX.sym("control", 4), ca.MX.sym("acc", len(ACCUMULATORS), B)
+    # control: the observation's four entries (observe_function), then the row stride of the
+    # series in the caller's buffers (columns per step; 0: the batch), which only the lane
+    # kernel reads (drillopt.dynamics.lanekernel: a batch written into a store of many)
+    ctl, acc = ca.MX.sym("control", N_CONTROL), ca.MX.sym("acc", len(ACCUMULATORS), B)
     lam0, its0 = ca.MX.sym("lam", 1, B), ca.MX.sym("its", 1, B)
     conv0, alive00, t00 = ca.MX.sym("conv", 1, B), ca.MX.sym("alive", 1, B), ca.MX.sym("t")
-    _, alive0, acc0, ser0 = observe_state(x0s, x0s, lam0, its0, conv0, alive00, t00, ps, ctl, acc)
+    obs_ctl = ctl[:4]
+    _, alive0, acc0, ser0 = observe_state(
+        x0s, x0s, lam0, its0, conv0, alive00, t00, ps, obs_ctl, acc
+    )
     start = ca.Function(
         f"kernel_start_b{B}",
         [x0s, ps, ctl, acc, lam0, its0, conv0, alive00, t00],
@@ -478,7 +484,7 @@ def batch_kernel(
     )
     x1 = ca.vertcat(q1, v1, ak)
     conv = ca.logic_and(done, alive)
-    xk, alive1, acc1, ser = observe_state(x1, x, lam, iters, conv, alive, t1, ps, ctl, acc)
+    xk, alive1, acc1, ser = observe_state(x1, x, lam, iters, conv, alive, t1, ps, obs_ctl, acc)
     step = ca.Function(
         "kernel_step",
         [x, acc, alive, t1, ps, ctl, f_const, *cs.values()],
@@ -503,6 +509,12 @@ def batch_kernel(
     return BatchKernel(start, chunk, B, int(steps), tuple(series), shared)
 
 
+#: the entries of the kernel's control input: the first and last window steps, stop on
+#: non-convergence, the divergence limit (:func:`observe_function`) and the row stride of the
+#: series outputs (columns per step in the caller's buffers, 0 for the batch; read by the lane
+#: kernel only, :meth:`drillopt.dynamics.engine.Engine.run`'s ``store``)
+N_CONTROL = 5
+
 #: the names of the window metrics (the keys of :func:`window_metrics`), in order
 METRIC_NAMES: tuple[str, ...] = tuple(window_metrics(initial_accumulators(1), np.ones(1), 1.0))
 
@@ -513,6 +525,7 @@ __all__ = [
     "METRIC_NAMES",
     "MSE_ROP_FLOOR",
     "NODE_SERIES",
+    "N_CONTROL",
     "SCALAR_SERIES",
     "BatchKernel",
     "batch_kernel",

@@ -17,6 +17,8 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
   double T1[L], CTL[4*L];
   for (int i = 0; i < 4; ++i) for (int l = 0; l < L; ++l) CTL[i*L+l] = arg[5][i];
   const double t0 = arg[3][0];
+  /* the series' row stride: columns per step in the caller's buffers (0: this batch) */
+  const long RS = arg[5][4] > 0 ? (long) arg[5][4] : NB;
 #if REPLICATE
   /* the predictor's matrices once per lane (lanekernel.REPLICATE_MAX_LANES) */
   double CR[NNZ_C*L], KR[NNZ_K*L], PR[NNZ_P*L];
@@ -111,10 +113,8 @@ EXPORT int $name(const double** arg, double** res, casadi_int* iw, double* w, in
         for (int j = 0; j < N_SCALAR; ++j) o[3 + j] = OBS[j];
         lane_observe(a, o);
       }
-      for (int l = 0; l < r; ++l) {
-        const int c = b0 + l;
+      /* the step's series of the block's r real lanes (a lane's value at k*RS + its column) */
 $writes
-      }
       tmp = X; X = X1; X1 = tmp;
       tmp = ACC; ACC = ACC1; ACC1 = tmp;
       tmp = ALIVE; ALIVE = ALIVE1; ALIVE1 = tmp;

@@ -280,21 +280,26 @@ def lane_kernel_code(
 
 
 def _series_writes(series: tuple[str, ...]) -> str:
-    """The driver's statements that store lane l (column c) of step k of each series."""
+    """The driver's statements that store the block's ``r`` real lanes (columns b0 + l) of
+    step k of each series: a scalar series' lanes side by side (one vector store on a full
+    block), a node series or the state lane by lane."""
     out = []
     for j, s in enumerate(series):
-        r = 3 + j  # the chunk's outputs: x, acc, alive, then the series
+        o = 3 + j  # the chunk's outputs: x, acc, alive, then the series
         if s == "state":
             src, width = "X1", "N3"
         elif s in NODE_SERIES:
             src, width = ("LAT" if s == "lateral_displacement" else "FN"), "NN"
         else:
             i = list(SCALAR_SERIES).index(s)
-            out.append(f"        if (res[{r}]) res[{r}][k*NB+c] = OBS[{i}][l];")
+            out.append(
+                f"      if (res[{o}]) {{ double* restrict d = res[{o}] + k*RS + b0; "
+                f"for (int l = 0; l < r; ++l) d[l] = OBS[{i}][l]; }}"
+            )
             continue
         out.append(
-            f"        if (res[{r}]) for (int i = 0; i < {width}; ++i) "
-            f"res[{r}][(k*NB+c)*{width}+i] = {src}[i*L+l];"
+            f"      if (res[{o}]) for (int l = 0; l < r; ++l) for (int i = 0; i < {width}; ++i) "
+            f"res[{o}][(k*RS+b0+l)*{width}+i] = {src}[i*L+l];"
         )
     return "\n".join(out)
 

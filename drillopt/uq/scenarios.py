@@ -252,6 +252,7 @@ class ScenarioRunner:
                 f"values: got shape {vals.shape}, expected ({dev.size}, {m}): one row per "
                 "scenario, one column per input"
             )
+        store = self._store(dev.size)
         parts = [
             self._run_batch(
                 dev[i : i + self.batch],
@@ -261,19 +262,36 @@ class ScenarioRunner:
                 i,
                 tuple(inputs),
                 vals[i : i + self.batch],
+                store,
             )
             for i in range(0, dev.size, self.batch)
         ]
-        return parts[0] if len(parts) == 1 else self._joined(dev, parts)
+        return parts[0] if len(parts) == 1 else self._joined(dev, parts, store)
+
+    def _store(self, count: int) -> dict[str, np.ndarray] | None:
+        """The series buffers that ``count`` scenarios in several batches share (the kernel
+        writes each batch into its columns: no joining copy), or None: one batch, the stresses'
+        states (kept per batch), every ``save_every``-th step, or CasADi's code of the kernel."""
+        if count <= self.batch or self.stresses or self.save_every != 1:
+            return None
+        return self.engine.series_store(count)
 
     @staticmethod
-    def _joined(dev: np.ndarray, parts: list[ScenarioBatch]) -> ScenarioBatch:
-        """The batches ``parts`` of the scenarios ``dev`` as one ScenarioBatch."""
+    def _joined(
+        dev: np.ndarray, parts: list[ScenarioBatch], store: dict[str, np.ndarray] | None = None
+    ) -> ScenarioBatch:
+        """The batches ``parts`` of the scenarios ``dev`` as one ScenarioBatch (their series
+        views of ``store`` when they share it)."""
+        if store is not None:
+            steps = parts[0].time.size
+            series = {k: store[k][:steps, : dev.size, 0].T for k in SERIES}
+        else:
+            series = {k: np.concatenate([b.series[k] for b in parts]) for k in SERIES}
         return ScenarioBatch(
             deviations=dev,
             hook_load=np.concatenate([b.hook_load for b in parts]),
             time=parts[0].time,
-            series={k: np.concatenate([b.series[k] for b in parts]) for k in SERIES},
+            series=series,
             iterations=np.concatenate([b.iterations for b in parts]),
             metrics={k: np.concatenate([b.metrics[k] for b in parts]) for k in parts[0].metrics},
             status=np.concatenate([b.status for b in parts]),
@@ -283,9 +301,18 @@ class ScenarioRunner:
         )
 
     def _run_batch(
-        self, dev, bit_force, rotary_speed, inlet_velocity, offset=0, inputs=(), values=None
+        self,
+        dev,
+        bit_force,
+        rotary_speed,
+        inlet_velocity,
+        offset=0,
+        inputs=(),
+        values=None,
+        store=None,
     ) -> ScenarioBatch:
-        """One batch; ``offset`` is the index of its first scenario in the caller's list."""
+        """One batch; ``offset`` is the index of its first scenario in the caller's list (and
+        its first column in ``store``, the series buffers of :meth:`_store`)."""
         t_wall = time.perf_counter()
         sim, rs = self.sim, self.sim.system
         # every scenario's setpoint is checked (hook load >= 0) before any work
@@ -306,7 +333,7 @@ class ScenarioRunner:
             j = names.index("model_matrices")
             ref = NumpyReference(rs, P[0])
             matrices = realisation_matrices(values[0, j], inputs[j].deltas, ref.M, ref.C, ref.K)
-        return self._run_rows(P, matrices, offset, t_wall)
+        return self._run_rows(P, matrices, offset, t_wall, store)
 
     def run_vectors(self, P: np.ndarray) -> ScenarioBatch:
         """Run scenarios given as whole parameter vectors (cut into batches).
@@ -333,14 +360,16 @@ class ScenarioRunner:
                 f"P: got shape {P.shape}, expected (scenarios, {N_PARAMETERS}): one parameter "
                 "vector per row"
             )
+        store = self._store(P.shape[0])
         parts = [
-            self._run_rows(P[i : i + self.batch], None, i, time.perf_counter())
+            self._run_rows(P[i : i + self.batch], None, i, time.perf_counter(), store)
             for i in range(0, P.shape[0], self.batch)
         ]
-        return parts[0] if len(parts) == 1 else self._joined(P[:, 3].copy(), parts)
+        return parts[0] if len(parts) == 1 else self._joined(P[:, 3].copy(), parts, store)
 
-    def _run_rows(self, P, matrices, offset, t_wall) -> ScenarioBatch:
-        """The rows P (one batch at most) on the engine; ``offset`` as in :meth:`_run_batch`."""
+    def _run_rows(self, P, matrices, offset, t_wall, store=None) -> ScenarioBatch:
+        """The rows P (one batch at most) on the engine; ``offset`` and ``store`` as in
+        :meth:`_run_batch`."""
         sim, rs = self.sim, self.sim.system
         h = rs.options.dt
         dev = P[:, 3]
@@ -350,6 +379,8 @@ class ScenarioRunner:
             window=self.window,
             stop_on_nonconvergence=sim.stop_on_nonconvergence,
             save_every=self.save_every,
+            store=store,
+            column=offset if store is not None else 0,
         )
         fail_t = np.where(run.failure_step >= 0, run.failure_step * h, np.nan)
         messages = []
