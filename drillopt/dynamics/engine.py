@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from drillopt.dynamics.compile import CompiledFunction, compiled, cpu_flags, find_compiler
@@ -143,6 +144,7 @@ class Engine:
         lanes: int | str | None = "auto",
     ) -> None:
         self.system, self.symbolic, self.setup = rs, sym, setup
+        self._setup_map: ca.Function | None = None  # the setup mapped over the batch
         self.batch, self.chunk = int(batch), int(chunk)
         self.series = tuple(series)
         t0 = time.perf_counter()
@@ -196,14 +198,22 @@ class Engine:
                 + "; the other entries may differ)"
             )
         i_fc = CONSTANTS.index("f_const")
-        outs = [self.setup.function(p) for p in P]
-        shared = {
-            nm: np.array(outs[0][CONSTANTS.index(nm)].nonzeros(), float)
-            for nm in self.kernel.shared
-        }
-        x0 = np.stack([np.array(o[-1].nonzeros(), float) for o in outs])
-        f_const = np.stack([np.array(o[i_fc].full(), float).ravel() for o in outs])  # dense
-        return x0, f_const, shared
+        fun = self.setup.function
+        if self._setup_map is None:  # the batch's columns in one call (the same compiled code)
+            self._setup_map = fun.map(self.batch)
+        outs = self._setup_map(P.T)
+        shared = {}
+        for nm in self.kernel.shared:
+            k = CONSTANTS.index(nm)
+            first = outs[k][:, : fun.sparsity_out(k).size2()]  # column 0's block
+            shared[nm] = np.array(first.nonzeros(), float)
+        n_x = fun.sparsity_out(fun.n_out() - 1)
+        if n_x.is_dense() and n_x.size2() == 1:
+            x0 = np.array(outs[-1].full(), float).T
+        else:  # a sparse initial state (not built so far): column by column
+            x0 = np.stack([np.array(fun(p)[-1].nonzeros(), float) for p in P])
+        f_const = np.array(outs[i_fc].full(), float).T  # dense, one row per column
+        return np.ascontiguousarray(x0), np.ascontiguousarray(f_const), shared
 
     def _matrix_setup(self, P: np.ndarray, matrices):
         """x0, f_const and the shared constants of the columns P with the matrices (M, C, K)."""
