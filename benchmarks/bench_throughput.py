@@ -131,7 +131,7 @@ def measure(args: argparse.Namespace, kernel: str, lanes: int | None = None) -> 
                 f"batch of {B}",
                 f"{1e3 * per:.1f} ms",
                 f"per realisation, {dev.size} draws, best of {reps}; "
-                f"{per / t_single:.2f} x the single run ({ratio} {TARGET_RATIO:g} x); {verdict} "
+                f"{per / t_single:.3f} x the single run ({ratio} {TARGET_RATIO:g} x); {verdict} "
                 f"{1e3 * TARGET_BATCH_S:.0f} ms; build {builds[B]:.1f} s ({runner.backend}); "
                 f"{same}",
             )
