@@ -65,7 +65,8 @@ class EngineRun:
         (T,) indices of the saved steps (every ``save_every``-th, from 0).
     series : dict
         name -> (b, T) arrays (node series (b, T, nodes), the state (b, T, 3n)); NaN from a
-        column's failing step on.
+        column's failing step on. With every step kept they are views of the step-major
+        buffers the kernel wrote (not C-contiguous).
     metrics : dict
         name -> (b,) window metrics (:func:`drillopt.dynamics.kernel.window_metrics`).
     status : numpy.ndarray
@@ -207,11 +208,7 @@ class Engine:
             k = CONSTANTS.index(nm)
             first = outs[k][:, : fun.sparsity_out(k).size2()]  # column 0's block
             shared[nm] = np.array(first.nonzeros(), float)
-        n_x = fun.sparsity_out(fun.n_out() - 1)
-        if n_x.is_dense() and n_x.size2() == 1:
-            x0 = np.array(outs[-1].full(), float).T
-        else:  # a sparse initial state (not built so far): column by column
-            x0 = np.stack([np.array(fun(p)[-1].nonzeros(), float) for p in P])
+        x0 = np.array(outs[-1].full(), float).T  # the initial states, one row per column
         f_const = np.array(outs[i_fc].full(), float).T  # dense, one row per column
         return np.ascontiguousarray(x0), np.ascontiguousarray(f_const), shared
 

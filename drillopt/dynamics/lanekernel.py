@@ -175,6 +175,8 @@ NOT_HOISTED = frozenset({"pre"})
 #: 23 % faster on 4 lanes. On more lanes (AVX-512, which has broadcast operands) the copies
 #: would outgrow the level-1 cache (3 x 292 entries x 8 lanes: 56 KB in the seed case).
 REPLICATE_MAX_LANES = 4
+#: the inputs of ``pre`` that are the matrices C, K and P (step_functions), the ones copied
+PRE_MATRICES = frozenset({4, 5, 6})
 #: the driver of the chunk, C with $-fields (lane_driver.c beside this module)
 _DRIVER = (files("drillopt.dynamics") / "lane_driver.c").read_text()
 
@@ -252,7 +254,7 @@ def lane_kernel_code(
         raise AssertionError("observe: its first output is not its first input unchanged")
     skip = {"observe": {0}}
     replicate = lanes <= REPLICATE_MAX_LANES
-    shared = dict(SHARED, pre=SHARED["pre"] - {4, 5, 6}) if replicate else SHARED
+    shared = dict(SHARED, pre=SHARED["pre"] - PRE_MATRICES) if replicate else SHARED
     for nm, fn in fns.items():
         parts.append(
             lane_function(
