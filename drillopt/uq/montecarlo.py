@@ -137,9 +137,10 @@ def run_montecarlo(
     )
     n_done = int(np.count_nonzero(status >= 0))
     state = {"done": n_done}
+    arrays: dict = {}  # the store's arrays, opened once
 
     def finished(b: int, out: ScenarioBatch) -> None:
-        write_batch(group, study, b, out)
+        write_batch(group, study, b, out, arrays)
         state["done"] += out.size
         if progress is not None:
             progress(state["done"], study.samples, time.perf_counter() - t0)

@@ -214,22 +214,34 @@ def create_arrays(group, study: MonteCarloStudy) -> None:
     arr("batch_wall_time", (nb,), (nb,), "f8", np.nan, ("batch",), "s")
 
 
-def write_batch(group, study: MonteCarloStudy, b: int, out: ScenarioBatch) -> None:
+def write_batch(
+    group, study: MonteCarloStudy, b: int, out: ScenarioBatch, arrays: dict | None = None
+) -> None:
+    """Write batch ``b`` into the store's ``group``, its status last (that marks it done).
+
+    ``arrays``: a dict the caller keeps between batches, in which the store's arrays are
+    remembered (opening one reads its metadata: about a third of a small write's time)."""
+    arrays = {} if arrays is None else arrays
+
+    def arr(name: str):
+        if name not in arrays:
+            arrays[name] = group[name]
+        return arrays[name]
+
     sl = slice(b * study.batch, b * study.batch + out.size)
     for name in SERIES:
-        group[name][sl, :] = out.series[name]
-    group["iterations"][sl, :] = out.iterations
+        arr(name)[sl, :] = out.series[name]
+    arr("iterations")[sl, :] = out.iterations
     for name in METRICS:
-        group[f"metric_{name}"][sl] = out.metrics[name]
+        arr(f"metric_{name}")[sl] = out.metrics[name]
     if study.stresses:
-        group["metric_max_von_mises_pa"][sl] = out.metrics["max_von_mises_pa"]
+        arr("metric_max_von_mises_pa")[sl] = out.metrics["max_von_mises_pa"]
     if study.fatigue:
         for name in ("fatigue_damage_per_hour", "fatigue_hot_spot_x_m"):
-            group[f"metric_{name}"][sl] = out.metrics[name]
-    group["failure_time"][sl] = out.failure_time
-    wall = group["batch_wall_time"]
-    wall[b] = out.wall_time_s
-    group["status"][sl] = out.status  # last: marks the batch done
+            arr(f"metric_{name}")[sl] = out.metrics[name]
+    arr("failure_time")[sl] = out.failure_time
+    arr("batch_wall_time")[b] = out.wall_time_s
+    arr("status")[sl] = out.status  # last: marks the batch done
 
 
 __all__ = [
