@@ -92,8 +92,9 @@ class EngineRun:
 
 
 #: the most lanes the "auto" choice takes: one vector register of doubles, 8 with AVX-512
-#: (x86's avx512f), else 4 (AVX2: 8 lanes, two registers' worth, took 1.2-1.5 times as long per
-#: realisation on an AMD EPYC with AVX2; `benchmarks/bench_throughput.py --lanes`)
+#: (x86's avx512f), else 4 (on an AMD EPYC with AVX2, 8 lanes, two registers' worth, took
+#: 1.08-1.12 times as long per realisation in batches of 8 to 64;
+#: `benchmarks/bench_throughput.py --lanes 4 8`)
 LANES = 8 if "avx512f" in cpu_flags() else 4
 
 
